@@ -1,0 +1,1 @@
+"""Suite data: users, terrains and devices (TOML), shipped as package data."""

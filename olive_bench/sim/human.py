@@ -1,0 +1,527 @@
+"""The simulated user: gait timing, foot placement on the real terrain, joint set-points, and the
+user's own learned torque patterns, including how they come to rely on assistance.
+
+Per control step (100 Hz) the planner gives, for the end of the coming control period:
+  * the pelvis reference (forward position, height, pitch) followed by the pelvis guide;
+  * each leg's ankle and foot-pitch target, from the planned footfalls, turned into hip, knee and
+    ankle set-points by two-link inverse kinematics.
+Footfalls are planned one step ahead on the actual terrain: one stair tread per step on stairs, a
+step length from the user's speed and cadence elsewhere, never with the foot across a riser. Swing
+feet lift clear of the highest surface between lift-off and landing.
+
+Torques come from three parts, all applied inside MuJoCo: a PD servo per joint (the user's reflexive
+feedback, whose effort counts as co-contraction), a body-weight-support feedforward from the planned
+ground reaction (J^T F), and a learned feedforward per gait mode, leg, joint and phase bin. The learned
+part is the user's motor memory: it absorbs the torque the servo had to add at that phase (fast,
+the user knows how to walk), and separately learns, at the user's ``adaptation_rate``, to expect the
+assistance felt at that phase and to stop producing that share themselves.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from olive_bench.sim.model import GRAVITY_MPS2, PELVIS_TILT_RAD, BodyDims
+from olive_bench.sim.terrain import GAIT_MODES, Terrain
+from olive_bench.specs import UserSpec
+
+PHASE_BINS = 50
+"""Phase resolution of the user's learned torque patterns (bins per stride)."""
+PELVIS_LEAD = 0.6
+"""At a heel strike the pelvis is this fraction of the step from the trailing to the leading ankle."""
+KNEE_REACH = 0.992
+"""Hip-to-ankle distance at mid-stance as a fraction of the straight leg (about 10 deg knee flexion)."""
+SWING_CLEARANCE_M = (0.03, 0.07, 0.06, 0.04, 0.04)
+"""Minimum sole clearance in swing, per gait mode (m)."""
+STAIR_CADENCE_SCALE = 0.78
+"""Stair cadence relative to level cadence (about 90 vs 115 steps/min)."""
+SLOPE_CADENCE_SCALE = 0.95
+BASE_LEARNING_RATE = 0.06
+PUSH_LEARNING_SCALE = 0.1
+"""Horizontal push learned per unit of the guide's forward force, relative to the torque learning rate."""
+"""Fraction of the servo torque at a phase moved into the learned feedforward per visit."""
+LANDING_PITCH_RAD = 0.15
+"""Foot pitch (toe up) at heel strike on level ground."""
+TOE_OFF_PITCH_RAD = -0.8
+"""Foot pitch (toe down) at lift-off."""
+_TRUNK_LEAN_RAD = (0.0, 0.08, -0.03, 0.06, -0.04)
+"""Extra forward lean of the pelvis per gait mode (rad)."""
+_KNEE_PEAK_RAD = tuple(np.radians([62.0, 95.0, 85.0, 66.0, 60.0]))
+"""Peak swing knee flexion per gait mode (DOMAIN.md section 1: level 59-65 deg, stairs about 90-100)."""
+_HIP_OVERSHOOT_RAD = np.radians(3.0)
+"""Late-swing hip flexion beyond the landing angle."""
+_ANKLE_SWING_RAD = np.radians(8.0)
+"""Ankle dorsiflexion at mid-swing for toe clearance."""
+_ANKLE_PUSH_OFF_RAD = np.radians(-15.0)
+"""Ankle plantarflexion at toe-off (DOMAIN.md section 1: -11 to -20 deg at 62-68 %)."""
+
+
+@dataclasses.dataclass
+class Footfall:
+    """A planned foot placement: heel-strike time (s), ankle position and foot pitch at foot-flat."""
+
+    t: float
+    x: float
+    z: float
+    pitch: float
+    side: int
+    mode: int
+
+
+@dataclasses.dataclass
+class GaitTargets:
+    """Set-points for the end of the coming control period."""
+
+    pelvis: np.ndarray
+    """(3,) pelvis reference x (m), z (m), pitch (rad)."""
+    pelvis_vel: np.ndarray
+    """(3,) its rate of change."""
+    q: np.ndarray
+    """(2, 3) joint set-points [side][hip, knee, ankle] (rad)."""
+    dq: np.ndarray
+    """(2, 3) joint set-point rates (rad/s)."""
+    phase: np.ndarray
+    """(2,) gait phase of each leg in [0, 1), 0 at its heel strike."""
+    stance: np.ndarray
+    """(2,) bool, leg in stance."""
+    mode: np.ndarray
+    """(2,) gait mode index of each leg's current stride."""
+    heel_strike: np.ndarray
+    """(2,) bool, a heel strike happened in the coming control period."""
+    weight_share: np.ndarray
+    """(2,) planned share of body weight on each leg."""
+    cop: np.ndarray
+    """(2,) planned centre of pressure of each stance foot as a fraction of the way from heel to ball."""
+
+
+def rot(v: tuple[float, float], ang: float) -> tuple[float, float]:
+    """Rotate a sagittal vector (x, z) by ``ang`` (rad, positive lifts the toe of a forward vector)."""
+    c, s = math.cos(ang), math.sin(ang)
+    return v[0] * c - v[1] * s, v[0] * s + v[1] * c
+
+
+def smooth5(u: float) -> float:
+    """Quintic ease from 0 to 1 on u in [0, 1] (zero slope and curvature at both ends)."""
+    u = min(max(u, 0.0), 1.0)
+    return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+
+
+def _hermite(u: float, p0: float, v0: float, p1: float, v1: float, duration: float) -> float:
+    """Cubic Hermite from (p0, v0) to (p1, v1) over ``duration`` (s), at u in [0, 1]."""
+    u = min(max(u, 0.0), 1.0)
+    u2, u3 = u * u, u * u * u
+    return ((2 * u3 - 3 * u2 + 1) * p0 + (u3 - 2 * u2 + u) * duration * v0
+            + (-2 * u3 + 3 * u2) * p1 + (u3 - u2) * duration * v1)
+
+
+def _via_peak(phase: float, start: float, at: float, p0: float, v0: float, peak: float, p1: float, stride_s: float
+              ) -> float:
+    """From (p0, v0) at phase ``start`` to ``peak`` at rest at phase ``at``, then to ``p1`` at rest at 1."""
+    if phase < at:
+        return _hermite((phase - start) / (at - start), p0, v0, peak, 0.0, (at - start) * stride_s)
+    return _hermite((phase - at) / (1.0 - at), peak, 0.0, p1, 0.0, (1.0 - at) * stride_s)
+
+
+class GaitPlanner:
+    """Plans footfalls and produces joint and pelvis set-points for one user on one terrain."""
+
+    def __init__(self, user: UserSpec, dims: BodyDims, terrain: Terrain, total_mass_kg: float) -> None:
+        self.user, self.dims, self.terrain = user, dims, terrain
+        self.total_mass_kg = total_mass_kg
+        g = user.gait
+        self.level_step_s = 60.0 / g.cadence_spm
+        self.level_step_m = g.speed_mps * self.level_step_s
+        self.stance_fraction = g.stance_fraction
+        self._preswing_start = g.stance_fraction - 0.1
+        self.asymmetry = g.step_asymmetry
+        # sole points relative to the ankle in the foot frame (x forward, z up)
+        self.heel = (dims.heel_x_m, -dims.sole_z_m)
+        self.ball = (dims.ball_x_m, -dims.sole_z_m)
+        self.footfalls: list[Footfall] = []
+        self._z_ref = 0.0
+        self._prev: GaitTargets | None = None
+        self._swing: list[tuple[Footfall, np.ndarray, np.ndarray] | None] = [None, None]
+        self._last_q = np.zeros((2, 3))
+        self._last_dq = np.zeros((2, 3))
+
+    # ------------------------------------------------------------------ footfall planning
+    def _step_duration(self, mode: int, side: int) -> float:
+        scale = 1.0 if mode in (0,) else (STAIR_CADENCE_SCALE if mode in (1, 2) else SLOPE_CADENCE_SCALE)
+        asym = 0.5 * self.asymmetry * (1.0 if side == 1 else -1.0)
+        return self.level_step_s / scale * (1.0 + asym)
+
+    def _foot_pose_on_ground(self, x: float, side: int) -> tuple[float, float]:
+        """Ankle height (m) and foot pitch (rad) for a foot with its ankle at ``x`` resting on the surface."""
+        hx, bx = x + self.heel[0], x + self.ball[0]
+        hz, bz = self.terrain.height(hx, side), self.terrain.height(bx, side)
+        # on cobbles, rest on the highest point under each sphere's footprint
+        r = 0.02
+        hz = max(hz, self.terrain.max_height(hx - r, hx + r, side))
+        bz = max(bz, self.terrain.max_height(bx - r, bx + r, side))
+        pitch = math.atan2(bz - hz, bx - hx)
+        pitch = max(min(pitch, 0.2), -0.2)
+        px, pz = rot(self.heel, pitch)
+        return hz - pz, pitch
+
+    def _valid_foothold(self, x: float, side: int) -> bool:
+        """False when the foot would straddle a stair edge."""
+        span = self.terrain.span_at(x)
+        a, b = x + self.heel[0] - 0.03, x + self.ball[0] + 0.03
+        if span.segment.kind in ("slope", "cobbles"):
+            return True
+        return self.terrain.height_range(a, b, side) < 0.005 or span.segment.kind == "slope"
+
+    def _plan_next(self) -> None:
+        prev = self.footfalls[-1]
+        side = 1 - prev.side
+        terrain = self.terrain
+        on_stairs_prev = terrain.span_at(prev.x).segment.kind == "stairs"
+        best, best_score = None, math.inf
+        for dx in np.arange(0.2, 1.3 * self.level_step_m + 0.3, 0.01):
+            x = prev.x + float(dx)
+            kind = terrain.span_at(x).segment.kind
+            if not self._valid_foothold(x, side):
+                continue
+            if kind == "stairs" or on_stairs_prev:
+                seg = terrain.span_at(x).segment if kind == "stairs" else terrain.span_at(prev.x).segment
+                want = seg.tread_m
+            else:
+                want = self.level_step_m
+            score = abs(dx - want)
+            if score < best_score:
+                best, best_score = x, score
+        if best is None:  # no valid foothold found: take the nominal step and let the physics decide
+            best = prev.x + self.level_step_m
+        z, pitch = self._foot_pose_on_ground(best, side)
+        dz = z - prev.z
+        label = terrain.label_at(0.5 * (best + prev.x))
+        if label.startswith("stairs"):
+            mode = 1 if dz > 0.02 else (2 if dz < -0.02 else 0)
+            if mode == 0:
+                mode = 1 if label == "stairs_up" else 2
+        else:
+            mode = GAIT_MODES.index("level") if label in ("flat", "cobbles") else (3 if label == "slope_up" else 4)
+        t = prev.t + self._step_duration(mode, side)
+        self.footfalls.append(Footfall(t, best, z, pitch, side, mode))
+
+    def reset(self, x0: float) -> GaitTargets:
+        """Start walking with the pelvis at ``x0`` (m) at the instant of a right heel strike."""
+        L = self.level_step_m
+        self.footfalls = []
+        zl, pl = self._foot_pose_on_ground(x0 - 0.5 * L, 0)
+        zr, pr = self._foot_pose_on_ground(x0 + 0.5 * L, 1)
+        self.footfalls.append(Footfall(-self._step_duration(0, 0), x0 - 0.5 * L, zl, pl, 0, 0))
+        self.footfalls.append(Footfall(0.0, x0 + 0.5 * L, zr, pr, 1, 0))
+        self._prev = None
+        self._z_ref = math.nan
+        self._swing = [None, None]
+        self._ensure(0.0)
+        targets = self.targets(0.0, 0.01)
+        self._prev = None
+        return targets
+
+    def shift(self, dx: float) -> None:
+        """Move every planned footfall by ``dx`` (m): the walker was moved back by one lap."""
+        for f in self.footfalls:
+            f.x += dx
+        if self._prev is not None:
+            self._prev.pelvis[0] += dx
+
+    def _ensure(self, t: float) -> None:
+        while self.footfalls[-1].t < t + 2.0 * self.level_step_s / STAIR_CADENCE_SCALE:
+            self._plan_next()
+        # keep a few past footfalls: the last two of each side are needed
+        while len(self.footfalls) > 8 and self.footfalls[3].t < t:
+            self.footfalls.pop(0)
+
+    # ------------------------------------------------------------------ set-points
+    def _leg_index(self, t: float, side: int) -> int:
+        """Index of the latest footfall of ``side`` at or before ``t``."""
+        for i in range(len(self.footfalls) - 1, -1, -1):
+            f = self.footfalls[i]
+            if f.side == side and f.t <= t + 1e-9:
+                return i
+        raise RuntimeError("gait plan lost track of a leg")
+
+    def _next_same_side(self, i: int) -> Footfall:
+        side = self.footfalls[i].side
+        for f in self.footfalls[i + 1:]:
+            if f.side == side:
+                return f
+        raise RuntimeError("gait plan ran out of footfalls")
+
+    def _stance_foot(self, f: Footfall, phase: float, side: int) -> tuple[float, float, float, float]:
+        """Ankle (x, z), foot pitch and centre of pressure (heel 0 to ball 1) of a stance foot at ``phase``."""
+        beta = self.stance_fraction
+        load_end, heel_off = 0.08, beta - 0.22
+        hx, hz = rot(self.heel, f.pitch)
+        heel_pt = (f.x + hx, f.z + hz)
+        bx, bz = rot(self.ball, f.pitch)
+        ball_pt = (f.x + bx, f.z + bz)
+        if phase < load_end:  # heel rocker: from the landing pitch down to foot-flat, about the heel
+            p = f.pitch + LANDING_PITCH_RAD * (1.0 - smooth5(phase / load_end))
+            vx, vz = rot(self.heel, p)
+            return heel_pt[0] - vx, heel_pt[1] - vz, p, 0.0
+        if phase < heel_off:
+            return f.x, f.z, f.pitch, (phase - load_end) / (heel_off - load_end)
+        u = smooth5((phase - heel_off) / (beta - heel_off))
+        p = f.pitch + (TOE_OFF_PITCH_RAD - f.pitch) * u
+        vx, vz = rot(self.ball, p)
+        return ball_pt[0] - vx, ball_pt[1] - vz, p, 1.0
+
+    def _hip_height(self, x_hip: float, feet: list[tuple[float, float]]) -> float:
+        """Highest hip (m) that the stance ankles ``feet`` reach with the knee at ``KNEE_REACH``."""
+        reach = KNEE_REACH * self.dims.leg_m
+        z = math.inf
+        for ax, az in feet:
+            dx = x_hip - ax
+            z = min(z, az + math.sqrt(max(reach * reach - dx * dx, 0.25 * reach * reach)))
+        return z
+
+    def _landing_joints(self, nxt: Footfall) -> np.ndarray:
+        """(3,) joint angles at the heel strike of ``nxt``, with the hip where it will be then."""
+        i = self.footfalls.index(nxt)
+        other = self.footfalls[i - 1]
+        after = self._next_same_side(i - 1)
+        x_hip = other.x + PELVIS_LEAD * (nxt.x - other.x)
+        ax, az, p, _ = self._stance_foot(nxt, 0.0, nxt.side)
+        oph = (nxt.t - other.t) / (after.t - other.t)
+        ox, oz, _, _ = self._stance_foot(other, min(oph, self.stance_fraction - 1e-6), other.side)
+        z_hip = self._hip_height(x_hip, [(ax, az), (ox, oz)])
+        return np.array(self._ik((x_hip, z_hip), (ax, az), p, self._pitch_ref(nxt.mode)))
+
+    @staticmethod
+    def _pitch_ref(mode: int) -> float:
+        return PELVIS_TILT_RAD + _TRUNK_LEAN_RAD[mode]
+
+    def _swing_joints(self, side: int, f: Footfall, nxt: Footfall, phase: float, hip: tuple[float, float],
+                      pelvis_pitch: float) -> np.ndarray:
+        """(3,) joint set-points from pre-swing to landing: a joint-space path in gait phase.
+
+        From the stance pose at ``PRESWING_START`` (about the other foot's heel strike) the knee flexes
+        to its peak at 72 % of the cycle, the ankle plantarflexes for push-off then dorsiflexes for
+        clearance, and the hip flexes to a peak at 88 % (DOMAIN.md section 1), ending in the landing
+        pose of the next footfall. Wherever a sole point would come closer to the surface than the
+        mode's clearance, hip and knee flex further.
+        """
+        cache = self._swing[side]
+        if cache is None or cache[0] is not f:
+            cache = (f, self._last_q[side].copy(), self._last_dq[side].copy(), self._landing_joints(nxt))
+            self._swing[side] = cache
+        _, q0, v0, q1 = cache
+        stride = nxt.t - f.t
+        p0 = self._preswing_start
+        hq = _via_peak(phase, p0, 0.88, q0[0], v0[0], q1[0] + _HIP_OVERSHOOT_RAD, q1[0], stride)
+        k_peak = max(_KNEE_PEAK_RAD[nxt.mode], q0[1] + 0.2)
+        kq = _via_peak(phase, p0, 0.72, q0[1], v0[1], k_peak, q1[1], stride)
+        if phase < 0.62:
+            aq = _hermite((phase - p0) / (0.62 - p0), q0[2], v0[2], _ANKLE_PUSH_OFF_RAD, 0.0, (0.62 - p0) * stride)
+        else:
+            aq = _via_peak(phase, 0.62, 0.76, _ANKLE_PUSH_OFF_RAD, 0.0, _ANKLE_SWING_RAD, q1[2], stride)
+        if 0.64 < phase < 0.92:
+            clearance = SWING_CLEARANCE_M[nxt.mode] * math.sin(math.pi * (phase - 0.62) / 0.32)
+            for _ in range(12):
+                if self._sole_gap(hip, pelvis_pitch, hq, kq, aq, side) >= clearance:
+                    break
+                hq += 0.02
+                kq += 0.04
+        return np.array([hq, kq, aq])
+
+    def _sole_gap(self, hip: tuple[float, float], pelvis_pitch: float, hq: float, kq: float, aq: float, side: int) -> float:
+        """Smallest height (m) of the heel and ball sole points above the surface for a leg pose."""
+        lt, ls = self.dims.thigh_m, self.dims.shank_m
+        thigh = hq - pelvis_pitch
+        shank = thigh - kq
+        ax = hip[0] + lt * math.sin(thigh) + ls * math.sin(shank)
+        az = hip[1] - lt * math.cos(thigh) - ls * math.cos(shank)
+        pitch = aq + shank
+        gap = math.inf
+        for pt in (self.heel, self.ball):
+            px, pz = rot(pt, pitch)
+            gap = min(gap, az + pz - self.terrain.height(ax + px, side))
+        return gap
+
+    def _ik(self, hip: tuple[float, float], ankle: tuple[float, float], pitch: float, pelvis_pitch: float
+            ) -> tuple[float, float, float]:
+        """Hip flexion, knee flexion and ankle dorsiflexion (rad) that put the ankle at ``ankle``."""
+        lt, ls = self.dims.thigh_m, self.dims.shank_m
+        dx, dz = ankle[0] - hip[0], ankle[1] - hip[1]
+        dist = math.hypot(dx, dz)
+        dist = min(max(dist, 0.35 * (lt + ls)), 0.9995 * (lt + ls))
+        leg = math.atan2(dx, -dz)  # forward angle of the hip-ankle line from vertical
+        a_t = math.acos(max(-1.0, min(1.0, (lt * lt + dist * dist - ls * ls) / (2 * lt * dist))))
+        a_s = math.acos(max(-1.0, min(1.0, (ls * ls + dist * dist - lt * lt) / (2 * ls * dist))))
+        thigh = leg + a_t
+        shank = leg - a_s
+        return thigh + pelvis_pitch, thigh - shank, pitch - shank
+
+    def targets(self, t: float, dt: float, dt_real: float | None = None) -> GaitTargets:
+        """Set-points for gait-clock time ``t + dt`` (s), and the gait events between ``t`` and ``t + dt``.
+
+        The gait clock may run faster or slower than real time (``dt`` against ``dt_real``, the real
+        control period), so that the plan waits for a body that fell behind it, as a person would.
+        """
+        dt_real = dt if dt_real is None else dt_real
+        self._ensure(t + dt)
+        tt = t + dt
+        beta = self.stance_fraction
+        phase = np.zeros(2)
+        stance = np.zeros(2, dtype=bool)
+        mode = np.zeros(2, dtype=np.int64)
+        strike = np.zeros(2, dtype=bool)
+        cop = np.zeros(2)
+        feet: list[tuple[float, float, float] | None] = [None, None]
+        legs: list[tuple[Footfall, Footfall]] = []
+        for side in (0, 1):
+            i = self._leg_index(tt, side)
+            f = self.footfalls[i]
+            nxt = self._next_same_side(i)
+            legs.append((f, nxt))
+            ph = (tt - f.t) / (nxt.t - f.t)
+            phase[side] = ph
+            strike[side] = t < f.t <= tt
+            if ph < beta:
+                ax, az, p, cx = self._stance_foot(f, ph, side)
+                stance[side] = True
+                mode[side] = f.mode
+                cop[side] = cx
+                feet[side] = (ax, az, p)
+            else:
+                mode[side] = nxt.mode
+
+        # pelvis forward position: PELVIS_LEAD of the way from the trailing to the leading foot at each heel strike
+        k = len(self.footfalls) - 1
+        while self.footfalls[k].t > tt:
+            k -= 1
+        f0, f1, f2 = self.footfalls[k - 1], self.footfalls[k], self.footfalls[k + 1]
+        m0, m1 = f0.x + PELVIS_LEAD * (f1.x - f0.x), f1.x + PELVIS_LEAD * (f2.x - f1.x)
+        u = (tt - f1.t) / (f2.t - f1.t)
+        x_ref = m0 + (m1 - m0) * u
+        # pelvis height: as high as the stance legs reach, smoothed
+        z_cand = self._hip_height(x_ref, [(ft[0], ft[1]) for ft in feet if ft is not None])
+        if not math.isfinite(z_cand):
+            z_cand = self._z_ref
+        if not math.isfinite(self._z_ref):
+            self._z_ref = z_cand
+        alpha = 1.0 - math.exp(-dt_real / 0.04)
+        self._z_ref += alpha * (z_cand - self._z_ref)
+        pitch_ref = self._pitch_ref(int(f1.mode))
+        hip = (x_ref, self._z_ref)
+        q = np.zeros((2, 3))
+        for side in (0, 1):
+            ft = feet[side]
+            if ft is not None and phase[side] < self._preswing_start:
+                q[side] = self._ik(hip, (ft[0], ft[1]), ft[2], pitch_ref)
+                self._swing[side] = None
+            else:
+                f, nxt = legs[side]
+                q[side] = self._swing_joints(side, f, nxt, phase[side], hip, pitch_ref)
+        self._last_q = q.copy()
+        if self._prev is not None:
+            self._last_dq = np.clip((q - self._prev.q) / dt, -8.0, 8.0)  # per gait-clock second
+
+        # weight share: transfer to the leading leg over double support
+        share = stance.astype(float)
+        if stance.all():
+            lead = 0 if phase[0] < phase[1] else 1
+            ds = max(beta - 0.5, 0.05)
+            w = min(phase[lead] / ds, 1.0)
+            share[lead], share[1 - lead] = w, 1.0 - w
+
+        pelvis = np.array([x_ref, self._z_ref, pitch_ref])
+        if self._prev is None:
+            dq = np.zeros((2, 3))
+            dp = np.array([(m1 - m0) / (f2.t - f1.t), 0.0, 0.0])
+        else:
+            dq = (q - self._prev.q) / dt_real
+            dp = (pelvis - self._prev.pelvis) / dt_real
+        out = GaitTargets(pelvis, dp, q, dq, phase % 1.0, stance, mode, strike, share, cop)
+        self._prev = out
+        return out
+
+    # ------------------------------------------------------------------ feedforward
+    def support_torques(self, targets: GaitTargets, q: np.ndarray, pelvis: np.ndarray, push: float) -> np.ndarray:
+        """(2, 3) joint torques (Nm) that hold body weight through the stance legs (J^T F, planar).
+
+        Computed in the body's actual configuration (joint angles ``q`` (2, 3), pelvis x, z, pitch),
+        so that a crouched leg pushes harder, as weight bearing needs. ``push`` (N) is an extra
+        forward ground reaction shared by the stance legs.
+        """
+        lt, ls = self.dims.thigh_m, self.dims.shank_m
+        hip_x, hip_z = float(pelvis[0]), float(pelvis[1])
+        out = np.zeros((2, 3))
+        weight = self.total_mass_kg * GRAVITY_MPS2
+        for side in (0, 1):
+            w = targets.weight_share[side]
+            if w <= 0.0:
+                continue
+            hq, kq, aq = q[side]
+            thigh = hq - pelvis[2]
+            shank = thigh - kq
+            knee_x, knee_z = hip_x + lt * math.sin(thigh), hip_z - lt * math.cos(thigh)
+            ankle_x, ankle_z = knee_x + ls * math.sin(shank), knee_z - ls * math.cos(shank)
+            hx, hz = rot(self.heel, aq + shank)
+            bx, bz = rot(self.ball, aq + shank)
+            c = targets.cop[side]
+            px, pz = ankle_x + hx + c * (bx - hx), ankle_z + hz + c * (bz - hz)
+            fz = w * weight
+            # the ground reaction points from the centre of pressure towards the hip (inverted pendulum)
+            fx = fz * (hip_x - px) / max(hip_z - pz, 0.3) + w * push
+            m_hip = (pz - hip_z) * fx - (px - hip_x) * fz
+            m_knee = (pz - knee_z) * fx - (px - knee_x) * fz
+            m_ankle = (pz - ankle_z) * fx - (px - ankle_x) * fz
+            out[side] = (m_hip, -m_knee, m_ankle)
+        return out
+
+
+class MotorMemory:
+    """The user's learned feedforward torques and their expectation of the assistance.
+
+    ``base``: (modes, 2, 3, PHASE_BINS) torques (Nm) the user produces at each phase of each gait mode,
+    learned once by practice (unassisted walking) and then habitual.
+    ``push``: (modes,) extra horizontal push (N) the user puts into each stride, learned with ``base``.
+    ``expected_exo``: (modes, 2, PHASE_BINS) hip assistance (Nm) the user has learned to expect and
+    no longer produces themselves; it keeps adapting during every session at ``adaptation_rate``.
+    """
+
+    def __init__(self, adaptation_rate: float) -> None:
+        n = len(GAIT_MODES)
+        self.base = np.zeros((n, 2, 3, PHASE_BINS))
+        self.push = np.zeros(n)
+        self.expected_exo = np.zeros((n, 2, PHASE_BINS))
+        self.adaptation_rate = adaptation_rate
+
+    def copy_from(self, other: MotorMemory) -> None:
+        self.base[:] = other.base
+        self.push[:] = other.push
+        self.expected_exo[:] = other.expected_exo
+
+    def feedforward(self, mode: np.ndarray, phase: np.ndarray) -> np.ndarray:
+        """(2, 3) learned torques (Nm) at the legs' current mode and phase."""
+        b = np.minimum((phase * PHASE_BINS).astype(np.int64), PHASE_BINS - 1)
+        out = self.base[mode, (0, 1), :, b].copy()
+        out[:, 0] -= self.expected_exo[mode, (0, 1), b]
+        return out
+
+    def adapt(self, mode: np.ndarray, phase: np.ndarray, exo: np.ndarray) -> None:
+        """Learn to expect the mean assistance ``exo`` (2,) (Nm) felt in one control period."""
+        b = np.minimum((phase * PHASE_BINS).astype(np.int64), PHASE_BINS - 1)
+        surprise = exo - self.expected_exo[mode, (0, 1), b]
+        # about two visits per bin per stride: half the per-stride rate each visit
+        self.expected_exo[mode, (0, 1), b] += 0.5 * self.adaptation_rate * surprise
+
+    def practise(self, mode: np.ndarray, phase: np.ndarray, servo: np.ndarray, guide_push: float, rate: float) -> None:
+        """Fold the mean servo torque (2, 3) (Nm) into the habitual pattern at learning ``rate``.
+
+        ``guide_push`` is the pelvis guide's mean forward force (N): the user learns to push that
+        much harder (or softer) so that walking at their speed needs no help from the guide.
+        """
+        b = np.minimum((phase * PHASE_BINS).astype(np.int64), PHASE_BINS - 1)
+        sides = (0, 1)
+        for db, w in ((0, 0.5), (-1, 0.25), (1, 0.25)):
+            bb = (b + db) % PHASE_BINS
+            self.base[mode, sides, :, bb] += (rate * w) * servo
+        self.push[mode] += 0.5 * rate * PUSH_LEARNING_SCALE * guide_push

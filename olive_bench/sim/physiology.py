@@ -1,0 +1,77 @@
+"""Ground-truth physiology: muscle demand, metabolic rate and fatigue of the simulated user.
+
+The user has no muscles in the physics, only joint torques, so effort is computed at the joint
+level with the terms of muscle-energetics models (Bhargava 2004, DOMAIN.md section 5):
+
+    P_met = basal + sum_j m_j (h_act + h_maint) a_j + P+_j / eta+ + |P-_j| / eta-
+
+where a_j is the activation that joint j's muscles need for the user's own torque (net torque plus
+co-contraction from reflexive feedback) relative to their capacity, m_j the muscle mass crossing the
+joint, P+ and P- the positive and negative mechanical power of the user's own torque, eta+ = 0.25
+and eta- = 1.2 (Margaria's efficiencies). Assistance changes the user's own torque, hence every term.
+Fatigue lowers capacity, so the same torque needs more activation, more EMG and more energy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+BASAL_W_PER_KG = 1.2
+"""Resting metabolic rate (W/kg), Bhargava 2004."""
+HEAT_W_PER_KG_MUSCLE = 180.0
+"""Activation plus maintenance heat at full activation (W per kg of muscle): (40+133)/2 + (74+111)/2."""
+ETA_POSITIVE = 0.25
+ETA_NEGATIVE = 1.2
+CAPACITY_NM_PER_KG = np.array([2.2, 2.4, 2.0])
+"""Maximal joint torque per kg body mass, hip, knee, ankle, for strength 1 (unverified typical values)."""
+MUSCLE_MASS_FRACTION = np.array([0.045, 0.040, 0.020])
+"""Muscle mass crossing hip, knee and ankle per leg as a fraction of body mass (unverified)."""
+COCONTRACTION_GAIN = 0.8
+"""Antagonist activation per unit of reflexive (servo) torque, relative to the agonist's."""
+FATIGUE_RECOVERY_PER_S = 1.0 / 1800.0
+"""Relative recovery rate of fatigue (1/s)."""
+ACTIVATION_EXPONENT = 1.5
+"""Heat grows faster than linearly with activation (recruitment of fast fibres)."""
+
+
+class EffortModel:
+    """Metabolic rate, activations and fatigue of one user."""
+
+    def __init__(self, mass_kg: float, strength: tuple[float, float], fatigue_rate_per_hour: float) -> None:
+        self.mass_kg = mass_kg
+        self.capacity = np.outer(np.asarray(strength), CAPACITY_NM_PER_KG * mass_kg)  # (2, 3) Nm
+        self.muscle_kg = MUSCLE_MASS_FRACTION * mass_kg  # (3,)
+        self.fatigue_rate_per_hour = fatigue_rate_per_hour
+        self.fatigue = np.zeros(2)
+        self._ref_activation = 0.12  # mean activation of unassisted level walking, for fatigue scaling
+
+    def reset(self) -> None:
+        self.fatigue[:] = 0.0
+
+    def step(self, tau: np.ndarray, tau_servo: np.ndarray, omega: np.ndarray, dt: float
+             ) -> tuple[float, np.ndarray, np.ndarray]:
+        """Advance one control period.
+
+        Args:
+            tau: (n, 2, 3) the user's own joint torques per physics step (Nm), flexion positive.
+            tau_servo: (n, 2, 3) the reflexive part of ``tau`` (Nm).
+            omega: (n, 2, 3) joint angular velocities (rad/s).
+            dt: control period (s).
+
+        Returns:
+            metabolic rate (W/kg), mean activation (2, 3) of the net torque's agonists, and mean
+            co-contraction activation (2, 3).
+        """
+        cap = self.capacity * (1.0 - self.fatigue)[:, None]
+        a_net = np.abs(tau) / cap
+        a_cc = COCONTRACTION_GAIN * np.abs(tau_servo) / cap
+        a = np.minimum(a_net + a_cc, 1.5)
+        heat = HEAT_W_PER_KG_MUSCLE * (self.muscle_kg * a**ACTIVATION_EXPONENT).sum(axis=(1, 2))
+        power = tau * omega
+        work = np.maximum(power, 0.0).sum(axis=(1, 2)) / ETA_POSITIVE - np.minimum(power, 0.0).sum(axis=(1, 2)) / ETA_NEGATIVE
+        rate = BASAL_W_PER_KG + float(np.mean(heat + work)) / self.mass_kg
+        mean_a = a.mean(axis=0)
+        load = mean_a.mean(axis=1) / self._ref_activation
+        self.fatigue += dt * (self.fatigue_rate_per_hour / 3600.0 * load - FATIGUE_RECOVERY_PER_S * self.fatigue * 0.1)
+        np.clip(self.fatigue, 0.0, 0.6, out=self.fatigue)
+        return rate, a_net.mean(axis=0), a_cc.mean(axis=0)
