@@ -30,6 +30,9 @@ from olive_bench.specs import UserSpec
 
 PHASE_BINS = 50
 """Phase resolution of the user's learned torque patterns (bins per stride)."""
+MAX_STEP_LENGTHENING_M = 0.12
+"""Largest increase of step length from one step to the next on level ground (m)."""
+MAX_STEP_SHORTENING_M = 0.25
 PELVIS_LEAD = 0.6
 """At a heel strike the pelvis is this fraction of the step from the trailing to the leading ankle."""
 KNEE_REACH = 0.992
@@ -179,6 +182,7 @@ class GaitPlanner:
         side = 1 - prev.side
         terrain = self.terrain
         on_stairs_prev = terrain.span_at(prev.x).segment.kind == "stairs"
+        last_len = prev.x - self.footfalls[-2].x
         best, best_score = None, math.inf
         for dx in np.arange(0.2, 1.3 * self.level_step_m + 0.3, 0.01):
             x = prev.x + float(dx)
@@ -189,7 +193,8 @@ class GaitPlanner:
                 seg = terrain.span_at(x).segment if kind == "stairs" else terrain.span_at(prev.x).segment
                 want = seg.tread_m
             else:
-                want = self.level_step_m
+                # change step length gradually: a person speeds up and slows down over a few steps
+                want = min(max(self.level_step_m, last_len - MAX_STEP_SHORTENING_M), last_len + MAX_STEP_LENGTHENING_M)
             score = abs(dx - want)
             if score < best_score:
                 best, best_score = x, score
@@ -198,12 +203,14 @@ class GaitPlanner:
         z, pitch = self._foot_pose_on_ground(best, side)
         dz = z - prev.z
         label = terrain.label_at(0.5 * (best + prev.x))
-        if label.startswith("stairs"):
-            mode = 1 if dz > 0.02 else (2 if dz < -0.02 else 0)
-            if mode == 0:
-                mode = 1 if label == "stairs_up" else 2
+        if dz > 0.05:
+            mode = GAIT_MODES.index("stairs_up")
+        elif dz < -0.05:
+            mode = GAIT_MODES.index("stairs_down")
+        elif label in ("slope_up", "slope_down"):
+            mode = GAIT_MODES.index(label)
         else:
-            mode = GAIT_MODES.index("level") if label in ("flat", "cobbles") else (3 if label == "slope_up" else 4)
+            mode = GAIT_MODES.index("level")
         t = prev.t + self._step_duration(mode, side)
         self.footfalls.append(Footfall(t, best, z, pitch, side, mode))
 
@@ -330,6 +337,35 @@ class GaitPlanner:
                 kq += 0.04
         return np.array([hq, kq, aq])
 
+    def _stair_swing_foot(self, side: int, f: Footfall, nxt: Footfall, phase: float) -> tuple[float, float, float]:
+        """Ankle (x, z) and foot pitch of a foot stepping from one tread to another.
+
+        A Cartesian path from the pre-swing pose to the next tread: up before forward when climbing,
+        forward before down when descending, lifted further wherever a sole point would come closer to
+        the stairs than the mode's clearance.
+        """
+        p0 = self._preswing_start
+        x0, z0, pitch0, _ = self._stance_foot(f, p0, side)
+        x1, z1, pitch1 = nxt.x, nxt.z, nxt.pitch
+        s = (phase - p0) / (1.0 - p0)
+        clearance = SWING_CLEARANCE_M[nxt.mode]
+        top = max(z0, z1) + clearance
+        if z1 >= z0:  # climbing: lift, carry, place
+            sx = smooth5((s - 0.2) / 0.65)
+            z = z0 + (top - z0) * smooth5(s / 0.55) if s < 0.7 else top + (z1 - top) * smooth5((s - 0.7) / 0.28)
+        else:  # descending: carry over the edge, then lower
+            sx = smooth5(s / 0.7)
+            z = z0 + (top - z0) * smooth5(s / 0.3) if s < 0.45 else top + (z1 - top) * smooth5((s - 0.45) / 0.53)
+        x = x0 + (x1 - x0) * sx
+        p = pitch0 + (pitch1 - pitch0) * smooth5(s / 0.5)
+        if s < 0.9:
+            for pt in (self.heel, self.ball):
+                px, pz = rot(pt, p)
+                floor = self.terrain.max_height(x + px - 0.02, x + px + 0.02, side) + (0.01 if s > 0.1 else -0.02)
+                if z + pz < floor:
+                    z = floor - pz
+        return x, z, p
+
     def _sole_gap(self, hip: tuple[float, float], pelvis_pitch: float, hq: float, kq: float, aq: float, side: int) -> float:
         """Smallest height (m) of the heel and ball sole points above the surface for a leg pose."""
         lt, ls = self.dims.thigh_m, self.dims.shank_m
@@ -418,7 +454,11 @@ class GaitPlanner:
                 self._swing[side] = None
             else:
                 f, nxt = legs[side]
-                q[side] = self._swing_joints(side, f, nxt, phase[side], hip, pitch_ref)
+                if nxt.mode in (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("stairs_down")):
+                    ax, az, p = self._stair_swing_foot(side, f, nxt, phase[side])
+                    q[side] = self._ik(hip, (ax, az), p, pitch_ref)
+                else:
+                    q[side] = self._swing_joints(side, f, nxt, phase[side], hip, pitch_ref)
         self._last_q = q.copy()
         if self._prev is not None:
             self._last_dq = np.clip((q - self._prev.q) / dt, -8.0, 8.0)  # per gait-clock second

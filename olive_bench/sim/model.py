@@ -113,9 +113,9 @@ def default_gains(user: UserSpec) -> Gains:
     s = user.mass_kg / 70.0
     return Gains(
         kp=np.array([350.0, 350.0, 250.0]) * s,
-        kv=np.array([14.0, 12.0, 8.0]) * s,
-        guide_kp=np.array([1500.0, 4000.0, 1500.0]) * s,
-        guide_kv=np.array([400.0, 600.0, 150.0]) * s,
+        kv=np.array([30.0, 16.0, 8.0]) * s,
+        guide_kp=np.array([1500.0, 1500.0, 3000.0]) * s,
+        guide_kv=np.array([400.0, 250.0, 300.0]) * s,
     )
 
 

@@ -20,18 +20,22 @@ BASAL_W_PER_KG = 1.2
 """Resting metabolic rate (W/kg), Bhargava 2004."""
 HEAT_W_PER_KG_MUSCLE = 180.0
 """Activation plus maintenance heat at full activation (W per kg of muscle): (40+133)/2 + (74+111)/2."""
-ETA_POSITIVE = 0.25
+ETA_POSITIVE = np.array([0.25, 0.6, 0.7])
+"""Apparent efficiency of positive work at hip, knee, ankle. Muscle alone gives 0.25 (Margaria); knee
+and ankle positive work in walking is largely elastic recoil of the patellar and Achilles tendons,
+whose apparent efficiency is higher (Sawicki and Ferris 2008 report 0.35-0.6 at the ankle; unverified)."""
 ETA_NEGATIVE = 1.2
 CAPACITY_NM_PER_KG = np.array([2.2, 2.4, 2.0])
 """Maximal joint torque per kg body mass, hip, knee, ankle, for strength 1 (unverified typical values)."""
-MUSCLE_MASS_FRACTION = np.array([0.045, 0.040, 0.020])
+MUSCLE_MASS_FRACTION = np.array([0.060, 0.035, 0.015])
 """Muscle mass crossing hip, knee and ankle per leg as a fraction of body mass (unverified)."""
 COCONTRACTION_GAIN = 0.8
 """Antagonist activation per unit of reflexive (servo) torque, relative to the agonist's."""
 FATIGUE_RECOVERY_PER_S = 1.0 / 1800.0
 """Relative recovery rate of fatigue (1/s)."""
-ACTIVATION_EXPONENT = 1.5
-"""Heat grows faster than linearly with activation (recruitment of fast fibres)."""
+ACTIVATION_EXPONENT = 2.0
+"""Heat grows faster than linearly with activation (recruitment of costlier fast fibres); optimal-control
+gait models use exponents of 2 to 3 (unverified)."""
 
 
 class EffortModel:
@@ -68,7 +72,7 @@ class EffortModel:
         a = np.minimum(a_net + a_cc, 1.5)
         heat = HEAT_W_PER_KG_MUSCLE * (self.muscle_kg * a**ACTIVATION_EXPONENT).sum(axis=(1, 2))
         power = tau * omega
-        work = np.maximum(power, 0.0).sum(axis=(1, 2)) / ETA_POSITIVE - np.minimum(power, 0.0).sum(axis=(1, 2)) / ETA_NEGATIVE
+        work = (np.maximum(power, 0.0) / ETA_POSITIVE).sum(axis=(1, 2)) - np.minimum(power, 0.0).sum(axis=(1, 2)) / ETA_NEGATIVE
         rate = BASAL_W_PER_KG + float(np.mean(heat + work)) / self.mass_kg
         mean_a = a.mean(axis=0)
         load = mean_a.mean(axis=1) / self._ref_activation
