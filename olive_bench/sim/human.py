@@ -30,9 +30,22 @@ from olive_bench.specs import UserSpec
 
 PHASE_BINS = 50
 """Phase resolution of the user's learned torque patterns (bins per stride)."""
+PITCH_TIME_CONSTANT_S = 0.4
+"""Time constant of trunk lean changes between gait modes (s)."""
+LOWERING_START = 0.7
+"""Swing phase from which the body is lowered towards a lower landing (stairs and slopes down)."""
+DESCENT_AIM_SHORT_M = 0.0
+"""Going down stairs the swing foot aims this far behind its foothold: the leg's momentum carries it on."""
+MAX_REANCHOR_M = 0.15
+"""Largest correction of a footfall to where the foot really landed (m)."""
+REANCHOR_THRESHOLD_M = 0.01
+REANCHOR_BLEND_S = 0.3
+"""Time constant over which the pelvis reference blends onto a re-anchored plan (s)."""
 MAX_STEP_LENGTHENING_M = 0.12
 """Largest increase of step length from one step to the next on level ground (m)."""
 MAX_STEP_SHORTENING_M = 0.25
+MAX_STEP_TIME_CHANGE_S = 0.05
+"""Largest change of step time from one step to the next (s)."""
 PELVIS_LEAD = 0.6
 """At a heel strike the pelvis is this fraction of the step from the trailing to the leading ankle."""
 KNEE_REACH = 0.992
@@ -42,6 +55,8 @@ SWING_CLEARANCE_M = (0.03, 0.07, 0.06, 0.04, 0.04)
 STAIR_CADENCE_SCALE = 0.78
 """Stair cadence relative to level cadence (about 90 vs 115 steps/min)."""
 SLOPE_CADENCE_SCALE = 0.95
+SLOPE_STEP_SCALE = 0.85
+"""Step length on slopes relative to level ground (shorter steps up and down an incline)."""
 BASE_LEARNING_RATE = 0.06
 PUSH_LEARNING_SCALE = 0.1
 """Horizontal push learned per unit of the guide's forward force, relative to the torque learning rate."""
@@ -55,6 +70,8 @@ _TRUNK_LEAN_RAD = (0.0, 0.08, -0.03, 0.06, -0.04)
 _KNEE_PEAK_RAD = tuple(np.radians([62.0, 95.0, 85.0, 66.0, 60.0]))
 """Peak swing knee flexion per gait mode (DOMAIN.md section 1: level 59-65 deg, stairs about 90-100)."""
 _HIP_OVERSHOOT_RAD = np.radians(3.0)
+_SWING_START_RATE = np.array([4.0, 6.0, 2.0])
+"""Largest joint rates (rad/s, hip, knee, ankle) carried from stance into the swing path."""
 """Late-swing hip flexion beyond the landing angle."""
 _ANKLE_SWING_RAD = np.radians(8.0)
 """Ankle dorsiflexion at mid-swing for toe clearance."""
@@ -145,8 +162,10 @@ class GaitPlanner:
         self.ball = (dims.ball_x_m, -dims.sole_z_m)
         self.footfalls: list[Footfall] = []
         self._z_ref = 0.0
+        self._pitch = math.nan
+        self._x_offset = 0.0
         self._prev: GaitTargets | None = None
-        self._swing: list[tuple[Footfall, np.ndarray, np.ndarray] | None] = [None, None]
+        self._swing: list[tuple[Footfall, np.ndarray, np.ndarray, np.ndarray, Footfall] | None] = [None, None]
         self._last_q = np.zeros((2, 3))
         self._last_dq = np.zeros((2, 3))
 
@@ -193,8 +212,9 @@ class GaitPlanner:
                 seg = terrain.span_at(x).segment if kind == "stairs" else terrain.span_at(prev.x).segment
                 want = seg.tread_m
             else:
+                nominal = self.level_step_m * (SLOPE_STEP_SCALE if kind == "slope" else 1.0)
                 # change step length gradually: a person speeds up and slows down over a few steps
-                want = min(max(self.level_step_m, last_len - MAX_STEP_SHORTENING_M), last_len + MAX_STEP_LENGTHENING_M)
+                want = min(max(nominal, last_len - MAX_STEP_SHORTENING_M), last_len + MAX_STEP_LENGTHENING_M)
             score = abs(dx - want)
             if score < best_score:
                 best, best_score = x, score
@@ -211,7 +231,9 @@ class GaitPlanner:
             mode = GAIT_MODES.index(label)
         else:
             mode = GAIT_MODES.index("level")
-        t = prev.t + self._step_duration(mode, side)
+        # step time, too, changes gradually
+        last_dt = prev.t - self.footfalls[-2].t
+        t = prev.t + min(max(self._step_duration(mode, side), last_dt - MAX_STEP_TIME_CHANGE_S), last_dt + MAX_STEP_TIME_CHANGE_S)
         self.footfalls.append(Footfall(t, best, z, pitch, side, mode))
 
     def reset(self, x0: float) -> GaitTargets:
@@ -224,6 +246,8 @@ class GaitPlanner:
         self.footfalls.append(Footfall(0.0, x0 + 0.5 * L, zr, pr, 1, 0))
         self._prev = None
         self._z_ref = math.nan
+        self._pitch = math.nan
+        self._x_offset = 0.0
         self._swing = [None, None]
         self._ensure(0.0)
         targets = self.targets(0.0, 0.01)
@@ -315,10 +339,15 @@ class GaitPlanner:
         mode's clearance, hip and knee flex further.
         """
         cache = self._swing[side]
-        if cache is None or cache[0] is not f:
-            cache = (f, self._last_q[side].copy(), self._last_dq[side].copy(), self._landing_joints(nxt))
+        if cache is None or cache[0] is not f or cache[4] is not nxt:
+            q1 = self._landing_joints(nxt)
+            if cache is not None and cache[0] is f:  # the landing moved mid-swing: keep the start
+                cache = (f, cache[1], cache[2], q1, nxt)
+            else:
+                cache = (f, self._last_q[side].copy(), np.clip(self._last_dq[side], -_SWING_START_RATE, _SWING_START_RATE),
+                     q1, nxt)
             self._swing[side] = cache
-        _, q0, v0, q1 = cache
+        _, q0, v0, q1, _ = cache
         stride = nxt.t - f.t
         p0 = self._preswing_start
         hq = _via_peak(phase, p0, 0.88, q0[0], v0[0], q1[0] + _HIP_OVERSHOOT_RAD, q1[0], stride)
@@ -353,7 +382,8 @@ class GaitPlanner:
         if z1 >= z0:  # climbing: lift, carry, place
             sx = smooth5((s - 0.2) / 0.65)
             z = z0 + (top - z0) * smooth5(s / 0.55) if s < 0.7 else top + (z1 - top) * smooth5((s - 0.7) / 0.28)
-        else:  # descending: carry over the edge, then lower
+        else:  # descending: carry over the edge, then lower, aiming short of the tread's centre
+            x1 -= DESCENT_AIM_SHORT_M
             sx = smooth5(s / 0.7)
             z = z0 + (top - z0) * smooth5(s / 0.3) if s < 0.45 else top + (z1 - top) * smooth5((s - 0.45) / 0.53)
         x = x0 + (x1 - x0) * sx
@@ -394,15 +424,53 @@ class GaitPlanner:
         shank = leg - a_s
         return thigh + pelvis_pitch, thigh - shank, pitch - shank
 
-    def targets(self, t: float, dt: float, dt_real: float | None = None) -> GaitTargets:
+    def _latest_index(self, t: float) -> int:
+        """Index of the latest footfall (either side) at or before ``t``."""
+        k = len(self.footfalls) - 1
+        while self.footfalls[k].t > t:
+            k -= 1
+        return k
+
+    def _pelvis_x(self, t: float) -> float:
+        """Planned pelvis forward position (m) at ``t``: at each heel strike PELVIS_LEAD of the way from
+        the trailing to the leading foot, linear in time in between."""
+        k = self._latest_index(t)
+        f0, f1, f2 = self.footfalls[k - 1], self.footfalls[k], self.footfalls[k + 1]
+        m0, m1 = f0.x + PELVIS_LEAD * (f1.x - f0.x), f1.x + PELVIS_LEAD * (f2.x - f1.x)
+        return m0 + (m1 - m0) * (t - f1.t) / (f2.t - f1.t)
+
+    def _reanchor(self, i: int, actual_ankle_x: float, phase: float) -> None:
+        """A foot landed away from its plan: move footfall ``i`` to where it is and plan anew from it."""
+        f = self.footfalls[i]
+        planned_x, _, _, _ = self._stance_foot(f, phase, f.side)
+        shift = min(max(actual_ankle_x - planned_x, -MAX_REANCHOR_M), MAX_REANCHOR_M)
+        if abs(shift) < REANCHOR_THRESHOLD_M:
+            return
+        f.x += shift
+        f.z, f.pitch = self._foot_pose_on_ground(f.x, f.side)
+        del self.footfalls[i + 1:]
+        self._ensure(f.t)
+
+    def targets(self, t: float, dt: float, dt_real: float | None = None,
+                actual_ankle_x: np.ndarray | None = None) -> GaitTargets:
         """Set-points for gait-clock time ``t + dt`` (s), and the gait events between ``t`` and ``t + dt``.
 
         The gait clock may run faster or slower than real time (``dt`` against ``dt_real``, the real
         control period), so that the plan waits for a body that fell behind it, as a person would.
+        ``actual_ankle_x`` (2,) (m), where the ankles really are: a foot that lands away from its plan
+        moves the plan (people place their next step from where their foot is, not where it was meant
+        to be).
         """
         dt_real = dt if dt_real is None else dt_real
         self._ensure(t + dt)
         tt = t + dt
+        if actual_ankle_x is not None:
+            for side in (0, 1):
+                i = self._leg_index(tt, side)
+                if t < self.footfalls[i].t <= tt:
+                    before = self._pelvis_x(tt)
+                    self._reanchor(i, float(actual_ankle_x[side]), 0.0)
+                    self._x_offset += before - self._pelvis_x(tt)  # no jump in the pelvis reference
         beta = self.stance_fraction
         phase = np.zeros(2)
         stance = np.zeros(2, dtype=bool)
@@ -428,23 +496,33 @@ class GaitPlanner:
             else:
                 mode[side] = nxt.mode
 
-        # pelvis forward position: PELVIS_LEAD of the way from the trailing to the leading foot at each heel strike
-        k = len(self.footfalls) - 1
-        while self.footfalls[k].t > tt:
-            k -= 1
-        f0, f1, f2 = self.footfalls[k - 1], self.footfalls[k], self.footfalls[k + 1]
-        m0, m1 = f0.x + PELVIS_LEAD * (f1.x - f0.x), f1.x + PELVIS_LEAD * (f2.x - f1.x)
-        u = (tt - f1.t) / (f2.t - f1.t)
-        x_ref = m0 + (m1 - m0) * u
+        f1 = self.footfalls[self._latest_index(tt)]
+        self._x_offset *= math.exp(-dt_real / REANCHOR_BLEND_S)
+        x_ref = self._pelvis_x(tt) + self._x_offset
         # pelvis height: as high as the stance legs reach, smoothed
         z_cand = self._hip_height(x_ref, [(ft[0], ft[1]) for ft in feet if ft is not None])
+        # stepping down: lower the body on the support leg before the swing foot lands, so the landing
+        # leg is not asked to drop the body a whole step at once
+        for side in (0, 1):
+            nxt = legs[side][1]
+            support = feet[1 - side]
+            if feet[side] is None and phase[side] > LOWERING_START and support is not None and nxt.z < support[1] - 0.03:
+                ax, az, _, _ = self._stance_foot(nxt, 0.0, side)
+                z_land = self._hip_height(x_ref, [(ax, az)])
+                if z_land < z_cand:
+                    z_cand += (z_land - z_cand) * smooth5((phase[side] - LOWERING_START) / (1.0 - LOWERING_START))
         if not math.isfinite(z_cand):
             z_cand = self._z_ref
         if not math.isfinite(self._z_ref):
             self._z_ref = z_cand
         alpha = 1.0 - math.exp(-dt_real / 0.04)
         self._z_ref += alpha * (z_cand - self._z_ref)
-        pitch_ref = self._pitch_ref(int(f1.mode))
+        # the trunk's lean changes smoothly between gait modes
+        target_pitch = self._pitch_ref(int(f1.mode))
+        if not math.isfinite(self._pitch):
+            self._pitch = target_pitch
+        self._pitch += (1.0 - math.exp(-dt_real / PITCH_TIME_CONSTANT_S)) * (target_pitch - self._pitch)
+        pitch_ref = self._pitch
         hip = (x_ref, self._z_ref)
         q = np.zeros((2, 3))
         for side in (0, 1):
@@ -474,7 +552,7 @@ class GaitPlanner:
         pelvis = np.array([x_ref, self._z_ref, pitch_ref])
         if self._prev is None:
             dq = np.zeros((2, 3))
-            dp = np.array([(m1 - m0) / (f2.t - f1.t), 0.0, 0.0])
+            dp = np.array([(self._pelvis_x(tt + 0.01) - self._pelvis_x(tt)) / 0.01, 0.0, 0.0])
         else:
             dq = (q - self._prev.q) / dt_real
             dp = (pelvis - self._prev.pelvis) / dt_real
@@ -483,12 +561,13 @@ class GaitPlanner:
         return out
 
     # ------------------------------------------------------------------ feedforward
-    def support_torques(self, targets: GaitTargets, q: np.ndarray, pelvis: np.ndarray, push: float) -> np.ndarray:
+    def support_torques(self, targets: GaitTargets, q: np.ndarray, pelvis: np.ndarray, push: float, lift: float
+                        ) -> np.ndarray:
         """(2, 3) joint torques (Nm) that hold body weight through the stance legs (J^T F, planar).
 
         Computed in the body's actual configuration (joint angles ``q`` (2, 3), pelvis x, z, pitch),
-        so that a crouched leg pushes harder, as weight bearing needs. ``push`` (N) is an extra
-        forward ground reaction shared by the stance legs.
+        so that a crouched leg pushes harder, as weight bearing needs. ``push`` and ``lift`` (N) are
+        extra forward and upward ground reactions shared by the stance legs.
         """
         lt, ls = self.dims.thigh_m, self.dims.shank_m
         hip_x, hip_z = float(pelvis[0]), float(pelvis[1])
@@ -507,7 +586,7 @@ class GaitPlanner:
             bx, bz = rot(self.ball, aq + shank)
             c = targets.cop[side]
             px, pz = ankle_x + hx + c * (bx - hx), ankle_z + hz + c * (bz - hz)
-            fz = w * weight
+            fz = w * (weight + lift)
             # the ground reaction points from the centre of pressure towards the hip (inverted pendulum)
             fx = fz * (hip_x - px) / max(hip_z - pz, 0.3) + w * push
             m_hip = (pz - hip_z) * fx - (px - hip_x) * fz
@@ -522,7 +601,8 @@ class MotorMemory:
 
     ``base``: (modes, 2, 3, PHASE_BINS) torques (Nm) the user produces at each phase of each gait mode,
     learned once by practice (unassisted walking) and then habitual.
-    ``push``: (modes,) extra horizontal push (N) the user puts into each stride, learned with ``base``.
+    ``push``, ``lift``: (modes,) extra forward and upward ground reaction (N) the user produces in each
+    gait mode, learned with ``base`` so that the pelvis guide carries nothing on average.
     ``expected_exo``: (modes, 2, PHASE_BINS) hip assistance (Nm) the user has learned to expect and
     no longer produces themselves; it keeps adapting during every session at ``adaptation_rate``.
     """
@@ -531,12 +611,16 @@ class MotorMemory:
         n = len(GAIT_MODES)
         self.base = np.zeros((n, 2, 3, PHASE_BINS))
         self.push = np.zeros(n)
+        self.lift = np.zeros(n)
         self.expected_exo = np.zeros((n, 2, PHASE_BINS))
         self.adaptation_rate = adaptation_rate
+        self.warmup_falls = 0
+        """Falls during the practice walk that produced this memory (0 for a healthy simulated user)."""
 
     def copy_from(self, other: MotorMemory) -> None:
         self.base[:] = other.base
         self.push[:] = other.push
+        self.lift[:] = other.lift
         self.expected_exo[:] = other.expected_exo
 
     def feedforward(self, mode: np.ndarray, phase: np.ndarray) -> np.ndarray:
@@ -553,11 +637,12 @@ class MotorMemory:
         # about two visits per bin per stride: half the per-stride rate each visit
         self.expected_exo[mode, (0, 1), b] += 0.5 * self.adaptation_rate * surprise
 
-    def practise(self, mode: np.ndarray, phase: np.ndarray, servo: np.ndarray, guide_push: float, rate: float) -> None:
+    def practise(self, mode: np.ndarray, phase: np.ndarray, servo: np.ndarray, guide_push: float, guide_lift: float,
+                 rate: float) -> None:
         """Fold the mean servo torque (2, 3) (Nm) into the habitual pattern at learning ``rate``.
 
-        ``guide_push`` is the pelvis guide's mean forward force (N): the user learns to push that
-        much harder (or softer) so that walking at their speed needs no help from the guide.
+        ``guide_push`` and ``guide_lift`` are the pelvis guide's mean forward and upward force (N): the
+        user learns to push that much harder (or softer) so that walking needs no help from the guide.
         """
         b = np.minimum((phase * PHASE_BINS).astype(np.int64), PHASE_BINS - 1)
         sides = (0, 1)
@@ -565,3 +650,4 @@ class MotorMemory:
             bb = (b + db) % PHASE_BINS
             self.base[mode, sides, :, bb] += (rate * w) * servo
         self.push[mode] += 0.5 * rate * PUSH_LEARNING_SCALE * guide_push
+        self.lift[mode] += 0.5 * rate * PUSH_LEARNING_SCALE * guide_lift

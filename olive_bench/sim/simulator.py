@@ -10,6 +10,7 @@ No Gymnasium here: the environments in ``olive_bench.envs`` wrap this class.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import math
@@ -39,6 +40,9 @@ START_X_M = 1.0
 FALL_HEIGHT_ERROR_M = 0.25
 """The pelvis this far below its reference counts as a fall."""
 FALL_PITCH_ERROR_RAD = 0.6
+GUIDE_SCALE_STAIRS = (2.0, 3.0, 1.5)
+"""The guide is stiffer on stairs (forward, vertical, pitch), where its help is reported, not bounded."""
+_STAIR_MODES = (1, 2)
 CLOCK_WARP_PER_M = 3.0
 """Relative gait-clock rate change per metre of pelvis lead over the plan."""
 MAX_CLOCK_SLOWDOWN = 0.15
@@ -122,8 +126,10 @@ class ExoSimulator:
         self.user = load_user(user) if isinstance(user, str) else user
         self.terrain_spec = load_terrain(terrain) if isinstance(terrain, str) else terrain
         self.device = load_device(device) if isinstance(device, str) else device
-        self.model, self.h, self.terrain, self.dims, self.gains = _compiled(self.user, self.device, self.terrain_spec)
+        template, self.h, self.terrain, self.dims, self.gains = _compiled(self.user, self.device, self.terrain_spec)
+        self.model = copy.deepcopy(template)  # own copy: the guide's gains are scheduled per gait mode
         self.data = mujoco.MjData(self.model)
+        self._guide_scale_now: tuple[float, ...] = ()
         self.total_mass_kg = float(self.model.body_subtreemass[self.h.pelvis_body])
         self.planner = GaitPlanner(self.user, self.dims, self.terrain, self.total_mass_kg)
         phys = self.user.physiology
@@ -223,15 +229,18 @@ class ExoSimulator:
         # the gait clock waits for a body behind its plan and hurries for one ahead of it
         lag = float(d.qpos[h.qpos_root[0]]) - self._x_ref
         warp = 1.0 + min(max(CLOCK_WARP_PER_M * lag, -MAX_CLOCK_SLOWDOWN), MAX_CLOCK_SPEEDUP)
-        tg = self.planner.targets(self.clock, CONTROL_PERIOD_S * warp, CONTROL_PERIOD_S)
+        ankles_x = d.xpos[h.foot_bodies, 0]
+        tg = self.planner.targets(self.clock, CONTROL_PERIOD_S * warp, CONTROL_PERIOD_S, ankles_x)
         self.clock += CONTROL_PERIOD_S * warp
         self._x_ref = float(tg.pelvis[0])
-        push = float(self.memory.push[tg.mode[tg.stance].max()] if tg.stance.any() else 0.0)
-        ff = self.planner.support_torques(tg, self.joint_angles(), self.pelvis_state(), push) + self.memory.feedforward(tg.mode, tg.phase)
+        m_now = int(tg.mode[tg.stance].max()) if tg.stance.any() else 0
+        ff = self.planner.support_torques(tg, self.joint_angles(), self.pelvis_state(), float(self.memory.push[m_now]),
+                                          float(self.memory.lift[m_now])) + self.memory.feedforward(tg.mode, tg.phase)
         ctrl = d.ctrl
         ctrl[h.act_servo] = tg.q + self._kv_over_kp * tg.dq
         ctrl[h.act_ff] = ff
         ctrl[h.act_exo] = u
+        self._schedule_guide(GUIDE_SCALE_STAIRS if tg.mode.max() in _STAIR_MODES else (1.0, 1.0, 1.0))
         ctrl[h.act_guide] = tg.pelvis + self._guide_kv_over_kp * tg.pelvis_vel
 
         buf = self._buf
@@ -271,7 +280,7 @@ class ExoSimulator:
         guide = buf[:, sl["guide_x"].start:sl["guide_pitch"].stop]  # (n, 3)
         if self.practice_rate > 0.0 and np.abs(self.joint_angles() - tg.q).max() < PRACTICE_MAX_ERROR_RAD:
             self.memory.practise(tg.mode, tg.phase, tau_servo.mean(axis=0), float(guide[:, 0].mean()),
-                                 self.practice_rate)
+                                 float(guide[:, 1].mean()), self.practice_rate)
         root_v = buf[:, sl["dq_root_x"].start:sl["dq_root_pitch"].stop]
         guide_power = float(np.mean(np.sum(guide * root_v, axis=1)))
         com = buf[-1, sl["com"]].copy()
@@ -304,6 +313,16 @@ class ExoSimulator:
         if pel[0] > self.terrain.lap_m + START_X_M:
             self._wrap()
         return out
+
+    def _schedule_guide(self, scale: tuple[float, ...]) -> None:
+        """Scale the guide's stiffness and damping (forward, vertical, pitch) from the base gains."""
+        if scale == self._guide_scale_now:
+            return
+        self._guide_scale_now = scale
+        for i, a in enumerate(self.h.act_guide):
+            kp, kv = self.gains.guide_kp[i] * scale[i], self.gains.guide_kv[i] * scale[i]
+            self.model.actuator_gainprm[a, 0] = kp
+            self.model.actuator_biasprm[a, 1:3] = (-kp, -kv)
 
     def _wrap(self) -> None:
         """Move the walker back by one lap (an exact symmetry of the periodic terrain)."""
@@ -340,7 +359,11 @@ def _warm_memory(user: UserSpec, device: DeviceSpec, terrain_spec: TerrainSpec) 
     lap_s = sim.terrain.lap_m / user.gait.speed_mps * 1.3
     steps = int(max(WARMUP_STRIDES * stride_s, lap_s) / CONTROL_PERIOD_S)
     zero = np.zeros(2)
+    falls = 0
     for k in range(steps):
         sim.practice_rate = BASE_LEARNING_RATE * (1.0 - k / steps)
-        sim.step(zero)
+        if sim.step(zero).fall:  # start again from the lap's start, keeping what was learned
+            falls += 1
+            sim._begin()
+    sim.memory.warmup_falls = falls
     return sim.memory

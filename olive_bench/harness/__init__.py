@@ -1,0 +1,1 @@
+"""Benchmark harness: pure metric and aggregate-statistics functions over recorded runs."""
