@@ -74,6 +74,14 @@ def test_ldlj_reference_value() -> None:
     )
 
 
+def test_ldlj_hand_computed_discretisation() -> None:
+    # v = [0, 1, 3, 2, 0] m/s at 2 Hz: second difference [1, -3, -1] * fs^2 = [4, -12, -4] m/s^3;
+    # rectangle integral (16 + 144 + 16) / 2 = 88; D = 5 / 2 s; v_peak = 3 -> 2.5^3 / 9 * 88 = 1375 / 9.
+    # (A trapezoid would give 80, a duration of (T - 1) / fs = 2 s another value.)
+    speed = np.array([0.0, 1.0, 3.0, 2.0, 0.0])
+    assert metrics.log_dimensionless_jerk(speed, 2.0) == pytest.approx(-math.log(1375.0 / 9.0), rel=1e-12)
+
+
 def test_ldlj_is_amplitude_invariant() -> None:
     speed = _gaussian_speed()
     assert metrics.log_dimensionless_jerk(0.25 * speed, FS_HZ) == pytest.approx(
@@ -184,6 +192,13 @@ def test_convergence_step_counts_last_entry_into_band() -> None:
     assert metrics.convergence_step(curve) == (3, False)
     # A 60 % band also holds bin 2 (|1.5 - 1| = 0.5) but not bin 0 (|2 - 1| = 1).
     assert metrics.convergence_step(curve, tolerance=0.6) == (1, False)
+
+
+def test_convergence_step_final_level_averages_last_tenth() -> None:
+    # B = 20 -> final level = mean of the last 2 bins = (1.05 + 1.15) / 2 = 1.1, band +-0.055, so
+    # bins 10..19 are all settled. Using only the last bin (1.15) would leave bin 18 outside.
+    curve = np.array([2.0] * 10 + [1.1] * 8 + [1.05, 1.15])
+    assert metrics.convergence_step(curve) == (10, False)
 
 
 def test_convergence_step_never_settles_is_censored() -> None:

@@ -26,8 +26,9 @@ import numpy as np
 
 from olive_bench.sim.model import GRAVITY_MPS2, PELVIS_TILT_RAD, BodyDims
 from olive_bench.sim.terrain import GAIT_MODES, Terrain
-from olive_bench.specs import UserSpec
+from olive_bench.specs import SEGMENT_KINDS, UserSpec
 
+_SLOPE, _STAIRS, _COBBLES = (SEGMENT_KINDS.index(k) for k in ("slope", "stairs", "cobbles"))
 PHASE_BINS = 50
 """Phase resolution of the user's learned torque patterns (bins per stride)."""
 PITCH_TIME_CONSTANT_S = 0.4
@@ -160,6 +161,11 @@ class GaitPlanner:
         # sole points relative to the ankle in the foot frame (x forward, z up)
         self.heel = (dims.heel_x_m, -dims.sole_z_m)
         self.ball = (dims.ball_x_m, -dims.sole_z_m)
+        self._candidate_dx = np.arange(0.2, 1.3 * self.level_step_m + 0.3, 0.01)
+        spread = terrain.window_spread(self.heel[0] - 0.03, self.ball[0] + 0.03)
+        rough = (terrain.kind_code == _SLOPE) | (terrain.kind_code == _COBBLES)
+        self._foothold_ok = (spread < 0.005) | rough[None, :]
+        """(2, n) per terrain sample and foot line: may the ankle be placed there."""
         self.footfalls: list[Footfall] = []
         self._z_ref = 0.0
         self._pitch = math.nan
@@ -188,38 +194,33 @@ class GaitPlanner:
         px, pz = rot(self.heel, pitch)
         return hz - pz, pitch
 
-    def _valid_foothold(self, x: float, side: int) -> bool:
-        """False when the foot would straddle a stair edge."""
-        span = self.terrain.span_at(x)
-        a, b = x + self.heel[0] - 0.03, x + self.ball[0] + 0.03
-        if span.segment.kind in ("slope", "cobbles"):
-            return True
-        return self.terrain.height_range(a, b, side) < 0.005 or span.segment.kind == "slope"
-
     def _plan_next(self) -> None:
+        """Plan the next footfall: the valid foothold nearest the wanted step length.
+
+        A foothold is valid unless the foot (plus 3 cm each end) would straddle a stair edge. On
+        stairs the wanted step is one tread; elsewhere the user's step length (shorter on slopes),
+        changed gradually from the last step.
+        """
         prev = self.footfalls[-1]
         side = 1 - prev.side
         terrain = self.terrain
-        on_stairs_prev = terrain.span_at(prev.x).segment.kind == "stairs"
+        prev_i = int(terrain.index(np.array([prev.x]))[0])
         last_len = prev.x - self.footfalls[-2].x
-        best, best_score = None, math.inf
-        for dx in np.arange(0.2, 1.3 * self.level_step_m + 0.3, 0.01):
-            x = prev.x + float(dx)
-            kind = terrain.span_at(x).segment.kind
-            if not self._valid_foothold(x, side):
-                continue
-            if kind == "stairs" or on_stairs_prev:
-                seg = terrain.span_at(x).segment if kind == "stairs" else terrain.span_at(prev.x).segment
-                want = seg.tread_m
-            else:
-                nominal = self.level_step_m * (SLOPE_STEP_SCALE if kind == "slope" else 1.0)
-                # change step length gradually: a person speeds up and slows down over a few steps
-                want = min(max(nominal, last_len - MAX_STEP_SHORTENING_M), last_len + MAX_STEP_LENGTHENING_M)
-            score = abs(dx - want)
-            if score < best_score:
-                best, best_score = x, score
-        if best is None:  # no valid foothold found: take the nominal step and let the physics decide
-            best = prev.x + self.level_step_m
+        xs = prev.x + self._candidate_dx
+        idx = terrain.index(xs)
+        kinds = terrain.kind_code[idx]
+        level = min(max(self.level_step_m, last_len - MAX_STEP_SHORTENING_M), last_len + MAX_STEP_LENGTHENING_M)
+        slope = min(max(self.level_step_m * SLOPE_STEP_SCALE, last_len - MAX_STEP_SHORTENING_M),
+                    last_len + MAX_STEP_LENGTHENING_M)
+        want = np.where(kinds == _SLOPE, slope, level)
+        if terrain.kind_code[prev_i] == _STAIRS:
+            want[:] = terrain.tread_m[prev_i]
+        want = np.where(kinds == _STAIRS, terrain.tread_m[idx], want)
+        score = np.abs(self._candidate_dx - want)
+        score[~self._foothold_ok[side, idx]] = np.inf
+        j = int(np.argmin(score))
+        # no valid foothold at all: take the nominal step and let the physics decide
+        best = float(xs[j]) if math.isfinite(score[j]) else prev.x + self.level_step_m
         z, pitch = self._foot_pose_on_ground(best, side)
         dz = z - prev.z
         label = terrain.label_at(0.5 * (best + prev.x))

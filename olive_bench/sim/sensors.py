@@ -73,13 +73,12 @@ class EmgSynthesizer:
         self._delay[:] = 0.0
         self._noise[:] = 0.0
 
-    def excitation(self, a_net: np.ndarray, a_cc: np.ndarray, tau_sign: np.ndarray) -> np.ndarray:
-        """(8,) muscle excitations from joint activations (2, 3) and the sign of the user's torque (2, 3)."""
-        hip_ext = a_net[:, 0] * (tau_sign[:, 0] < 0)
-        hip_flex = a_net[:, 0] * (tau_sign[:, 0] > 0)
-        knee_ext = a_net[:, 1] * (tau_sign[:, 1] < 0)
-        knee_flex = a_net[:, 1] * (tau_sign[:, 1] > 0)
-        ago = np.stack([hip_ext, hip_flex, knee_ext, knee_flex], axis=1)  # (2, 4)
+    def excitation(self, a_net: np.ndarray, a_cc: np.ndarray, tau_mean: np.ndarray) -> np.ndarray:
+        """(8,) muscle excitations from joint activations (2, 3) and the user's mean torque (2, 3), whose
+        sign says which muscle group (flexors or extensors) is the agonist."""
+        flexing = tau_mean[:, :2] > 0  # (2, 2) hip, knee
+        # [hip extension, hip flexion, knee extension, knee flexion] agonist activations, (2, 4)
+        ago = a_net[:, [0, 0, 1, 1]] * np.concatenate([~flexing[:, :1], flexing[:, :1], ~flexing[:, 1:], flexing[:, 1:]], axis=1)
         cc = a_cc[:, :2]  # (2, 2)
         u = ago @ _MIX_AGONIST.T + cc @ _MIX_COCONTRACTION.T  # (2, 4)
         return np.clip(u.ravel(), 0.0, 1.0)
@@ -110,21 +109,18 @@ class DeviceSensors:
 
     def __init__(self, imu_noise: float) -> None:
         self.imu_noise = imu_noise
-        self.acc_bias = np.zeros(6)
-        self.gyro_bias = np.zeros(6)
+        self.bias = np.zeros(12)
+        unit = np.array(([IMU_ACC_NOISE] * 3 + [IMU_GYRO_NOISE] * 3) * 2)
+        self._noise_sd = unit * imu_noise
 
     def reset(self, rng: np.random.Generator) -> None:
         """New session: new IMU biases."""
-        self.acc_bias = rng.normal(0.0, IMU_ACC_BIAS, 6)
-        self.gyro_bias = rng.normal(0.0, IMU_GYRO_BIAS, 6)
+        self.bias = rng.normal(0.0, 1.0, 12) * np.array(([IMU_ACC_BIAS] * 3 + [IMU_GYRO_BIAS] * 3) * 2)
 
-    def imu(self, acc: np.ndarray, gyro: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """Noisy 1 kHz samples from true ``acc`` (n, 6) and ``gyro`` (n, 6); returns both (n, 6)."""
-        n = acc.shape[0]
-        s = self.imu_noise
-        acc_m = acc + self.acc_bias + rng.normal(0.0, IMU_ACC_NOISE * s, (n, 6))
-        gyro_m = gyro + self.gyro_bias + rng.normal(0.0, IMU_GYRO_NOISE * s, (n, 6))
-        return acc_m, gyro_m
+    def imu(self, true: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Noisy 1 kHz samples (n, 12) from the true ones: left accelerometer xyz, left gyroscope xyz,
+        right accelerometer, right gyroscope (m/s^2, rad/s)."""
+        return true + self.bias + rng.standard_normal(true.shape) * self._noise_sd
 
     @staticmethod
     def encoders(q: np.ndarray, dq: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

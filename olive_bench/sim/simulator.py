@@ -18,6 +18,7 @@ import math
 import mujoco
 import numpy as np
 
+from olive_bench.sim import memory_store
 from olive_bench.sim.human import BASE_LEARNING_RATE, GaitPlanner, MotorMemory
 from olive_bench.sim.model import (
     TIMESTEP_S,
@@ -62,7 +63,7 @@ class SafetyCounts:
     rom_stop: int = 0
 
     def as_dict(self) -> dict[str, int]:
-        return dataclasses.asdict(self)
+        return {"action_clipped": self.action_clipped, "rate_limited": self.rate_limited, "rom_stop": self.rom_stop}
 
     @property
     def total(self) -> int:
@@ -75,10 +76,9 @@ class StepOutput:
     is ground truth for scoring and must not reach an agent."""
 
     # --- sensors
-    acc: np.ndarray
-    """(SUBSTEPS, 6) thigh IMU accelerometers at 1 kHz, left xyz then right xyz (m/s^2)."""
-    gyro: np.ndarray
-    """(SUBSTEPS, 6) thigh IMU gyroscopes at 1 kHz (rad/s)."""
+    imu: np.ndarray
+    """(SUBSTEPS, 12) thigh IMUs at 1 kHz: left accelerometer xyz (m/s^2), left gyroscope xyz (rad/s),
+    then the right IMU in the same order."""
     hip_angle: np.ndarray
     """(2,) encoder hip flexion (rad)."""
     hip_velocity: np.ndarray
@@ -107,6 +107,27 @@ class StepOutput:
     joint_angle: np.ndarray
     joint_angle_ref: np.ndarray
     fatigue: np.ndarray
+
+
+def _sensor_index(sl: dict[str, slice]) -> dict[str, slice | list[int]]:
+    """Column indices into ``sensordata`` of each quantity the step reads, in (side, joint) order."""
+
+    def run(first: str, last: str) -> slice:
+        return slice(sl[first].start, sl[last].stop)
+
+    return {
+        "imu": run("acc_left", "gyro_right"),
+        "servo": run("servo_hip_left", "servo_ankle_right"),
+        "dq": run("dq_hip_left", "dq_ankle_right"),
+        "exo": run("exo_left", "exo_right"),
+        "guide": run("guide_x", "guide_pitch"),
+        "root_v": run("dq_root_x", "dq_root_pitch"),
+        "strut": run("strut_left", "strut_right"),
+        "com": sl["com"],
+        "com_vel": sl["com_vel"],
+        "q_hip": [sl["q_hip_left"].start, sl["q_hip_right"].start],
+        "dq_hip": [sl["dq_hip_left"].start, sl["dq_hip_right"].start],
+    }
 
 
 @functools.cache
@@ -139,9 +160,8 @@ class ExoSimulator:
         self.emg = EmgSynthesizer(sens.emg_noise, sens.emg_gain_sd, sens.emg_drift_per_min)
         self.sensors = DeviceSensors(sens.imu_noise)
         self.safety = SafetyCounts()
-        sl = self.h.sensor_slices
-        self._s_acc = [sl["acc_left"], sl["acc_right"]]
-        self._s_gyro = [sl["gyro_left"], sl["gyro_right"]]
+        self._ix = _sensor_index(self.h.sensor_slices)
+        self._span_intent = [self.terrain.intent_index_at(0.5 * (sp.x0 + sp.x1)) for sp in self.terrain.spans]
         self._buf = np.zeros((SUBSTEPS, self.model.nsensordata))
         self._kv_over_kp = self.gains.kv / self.gains.kp
         self._guide_kv_over_kp = self.gains.guide_kv / self.gains.guide_kp
@@ -200,7 +220,7 @@ class ExoSimulator:
         self.time = self.clock = self.lap_offset = 0.0
         tg = self.planner.reset(START_X_M)
         self._set_pose(tg.q, tg.dq, tg.pelvis, tg.pelvis_vel)
-        self._u_prev = np.zeros(2)
+        self._u_prev = [0.0, 0.0]
         self._strut_prev = np.zeros((2, 3))
         self._x_ref = float(tg.pelvis[0])
 
@@ -211,20 +231,21 @@ class ExoSimulator:
         before it reaches the actuators; interventions are counted in ``self.safety``.
         """
         m, d, h = self.model, self.data, self.h
-        u = np.asarray(command, dtype=np.float64)
-        clipped = np.clip(u, -1.0, 1.0)
-        if np.any(clipped != u):
+        u = [float(command[0]), float(command[1])]
+        clipped = [min(max(x, -1.0), 1.0) for x in u]
+        if clipped != u:
             self.safety.action_clipped += 1
-        du = np.clip(clipped - self._u_prev, -self._max_du, self._max_du)
-        if np.any(np.abs(du - (clipped - self._u_prev)) > 1e-12):
+        prev = self._u_prev
+        limited = [min(max(c, p - self._max_du), p + self._max_du) for c, p in zip(clipped, prev)]
+        if limited != clipped:
             self.safety.rate_limited += 1
-        u = self._u_prev + du
+        lo, hi = self._rom
         hip = d.qpos[h.qpos_leg[:, 0]]
-        stop = ((hip > self._rom[1]) & (u > 0)) | ((hip < self._rom[0]) & (u < 0))
-        if stop.any():
+        stopped = [0.0 if (q > hi and x > 0.0) or (q < lo and x < 0.0) else x for q, x in zip(hip.tolist(), limited)]
+        if stopped != limited:
             self.safety.rom_stop += 1
-            u = np.where(stop, 0.0, u)
-        self._u_prev = u
+        self._u_prev = stopped
+        u_arr = np.array(stopped)
 
         # the gait clock waits for a body behind its plan and hurries for one ahead of it
         lag = float(d.qpos[h.qpos_root[0]]) - self._x_ref
@@ -239,7 +260,7 @@ class ExoSimulator:
         ctrl = d.ctrl
         ctrl[h.act_servo] = tg.q + self._kv_over_kp * tg.dq
         ctrl[h.act_ff] = ff
-        ctrl[h.act_exo] = u
+        ctrl[h.act_exo] = u_arr
         self._schedule_guide(GUIDE_SCALE_STAIRS if tg.mode.max() in _STAIR_MODES else (1.0, 1.0, 1.0))
         ctrl[h.act_guide] = tg.pelvis + self._guide_kv_over_kp * tg.pelvis_vel
 
@@ -249,66 +270,57 @@ class ExoSimulator:
             buf[i] = d.sensordata
         self.time += CONTROL_PERIOD_S
 
-        sl = h.sensor_slices
-        tau_servo = np.stack([
-            buf[:, sl["servo_hip_left"].start:sl["servo_ankle_left"].stop],
-            buf[:, sl["servo_hip_right"].start:sl["servo_ankle_right"].stop],
-        ], axis=1)  # (n, 2, 3)
-        omega = np.stack([
-            buf[:, sl["dq_hip_left"].start:sl["dq_ankle_left"].stop],
-            buf[:, sl["dq_hip_right"].start:sl["dq_ankle_right"].stop],
-        ], axis=1)
-        exo = buf[:, sl["exo_left"].start:sl["exo_right"].stop]  # (n, 2)
-        tau = tau_servo + ff[None]
+        n = SUBSTEPS
+        ix = self._ix
+        tau_servo = buf[:, ix["servo"]].reshape(n, 2, 3)
+        omega = buf[:, ix["dq"]].reshape(n, 2, 3)
+        exo = buf[:, ix["exo"]]  # (n, 2)
+        tau = tau_servo + ff
+        mean = buf.mean(axis=0)
         rate, a_net, a_cc = self.effort.step(tau, tau_servo, omega, CONTROL_PERIOD_S)
-        self.memory.adapt(tg.mode, tg.phase, exo.mean(axis=0))
+        exo_mean = mean[ix["exo"]]
+        self.memory.adapt(tg.mode, tg.phase, exo_mean)
+        tau_servo_mean = mean[ix["servo"]].reshape(2, 3)
+        tau_mean = tau_servo_mean + ff
 
         # sensors
-        acc = np.concatenate([buf[:, sl["acc_left"]], buf[:, sl["acc_right"]]], axis=1)
-        gyro = np.concatenate([buf[:, sl["gyro_left"]], buf[:, sl["gyro_right"]]], axis=1)
-        acc_m, gyro_m = self.sensors.imu(acc, gyro, self.rng)
-        q_hip = buf[-1, [sl["q_hip_left"].start, sl["q_hip_right"].start]]
-        dq_hip = buf[-1, [sl["dq_hip_left"].start, sl["dq_hip_right"].start]]
-        enc_q, enc_dq = self.sensors.encoders(q_hip, dq_hip, self.rng)
-        emg = self.emg.step(self.emg.excitation(a_net, a_cc, np.sign(tau.mean(axis=0))), self.effort.fatigue,
-                            CONTROL_PERIOD_S, self.rng)
-        strut = np.stack([buf[:, sl["strut_left"]], buf[:, sl["strut_right"]]], axis=1)
+        imu = self.sensors.imu(buf[:, ix["imu"]], self.rng)
+        last = buf[-1]
+        enc_q, enc_dq = self.sensors.encoders(last[ix["q_hip"]], last[ix["dq_hip"]], self.rng)
+        emg = self.emg.step(self.emg.excitation(a_net, a_cc, tau_mean), self.effort.fatigue, CONTROL_PERIOD_S, self.rng)
+        strut = buf[:, ix["strut"]].reshape(n, 2, 3)
         vib = self.sensors.vibration(strut, self._strut_prev, self.rng)
-        self._strut_prev = strut[-1]
+        self._strut_prev = strut[-1].copy()  # buf is overwritten next step
 
         # ground truth
-        guide = buf[:, sl["guide_x"].start:sl["guide_pitch"].stop]  # (n, 3)
+        guide = mean[ix["guide"]]
         if self.practice_rate > 0.0 and np.abs(self.joint_angles() - tg.q).max() < PRACTICE_MAX_ERROR_RAD:
-            self.memory.practise(tg.mode, tg.phase, tau_servo.mean(axis=0), float(guide[:, 0].mean()),
-                                 float(guide[:, 1].mean()), self.practice_rate)
-        root_v = buf[:, sl["dq_root_x"].start:sl["dq_root_pitch"].stop]
-        guide_power = float(np.mean(np.sum(guide * root_v, axis=1)))
-        com = buf[-1, sl["com"]].copy()
+            self.memory.practise(tg.mode, tg.phase, tau_servo_mean, float(guide[0]), float(guide[1]), self.practice_rate)
+        guide_power = float(np.einsum("ij,ij->", buf[:, ix["guide"]], buf[:, ix["root_v"]])) / n
+        com = last[ix["com"]].copy()
         com[0] += self.lap_offset
-        com_vel = buf[-1, sl["com_vel"]].copy()
-        v_samples = buf[:, sl["com_vel"]]
+        v_samples = buf[:, ix["com_vel"]]
         acc_com = (v_samples[-1] - v_samples[-2]) / TIMESTEP_S
-        jerk = np.diff(v_samples, n=2, axis=0).mean(axis=0) / TIMESTEP_S**2
-        pel = self.pelvis_state()
+        jerk = (v_samples[-1] - v_samples[-2] - v_samples[1] + v_samples[0]) / ((n - 2) * TIMESTEP_S**2)
+        pel = d.qpos[h.qpos_root]
         fall = (
             tg.pelvis[1] - pel[1] > FALL_HEIGHT_ERROR_M
             or abs(pel[2] - tg.pelvis[2]) > FALL_PITCH_ERROR_RAD
             or self._body_touches_ground()
         )
-        x_here = float(pel[0])
-        label = self.terrain.label_at(x_here)
-        intent_index = self.terrain.intent_index_at(x_here)
+        span_i = self.terrain.span_index_at(float(pel[0]))
         out = StepOutput(
-            acc=acc_m, gyro=gyro_m, hip_angle=enc_q, hip_velocity=enc_dq, emg=emg, vibration=vib,
+            imu=imu, hip_angle=enc_q, hip_velocity=enc_dq, emg=emg, vibration=vib,
             metabolic_rate=rate,
-            human_hip_torque=tau[:, :, 0].mean(axis=0),
-            human_joint_torque=tau.mean(axis=0),
-            exo_torque=exo.mean(axis=0),
-            com=com, com_velocity=com_vel, com_acceleration=acc_com, com_jerk=jerk,
-            guide_force=guide.mean(axis=0), guide_power=guide_power,
+            human_hip_torque=tau_mean[:, 0].copy(),
+            human_joint_torque=tau_mean,
+            exo_torque=exo_mean,
+            com=com, com_velocity=last[ix["com_vel"]].copy(), com_acceleration=acc_com, com_jerk=jerk,
+            guide_force=guide, guide_power=guide_power,
             gait_phase=tg.phase.copy(), heel_strike=tg.heel_strike.copy(),
-            terrain=label, intent=INTENTS[intent_index], intent_index=intent_index, fall=bool(fall),
-            joint_angle=self.joint_angles().copy(), joint_angle_ref=tg.q.copy(), fatigue=self.effort.fatigue.copy(),
+            terrain=self.terrain.spans[span_i].label, intent=INTENTS[self._span_intent[span_i]],
+            intent_index=self._span_intent[span_i], fall=bool(fall),
+            joint_angle=d.qpos[h.qpos_leg], joint_angle_ref=tg.q.copy(), fatigue=self.effort.fatigue.copy(),
         )
         if pel[0] > self.terrain.lap_m + START_X_M:
             self._wrap()
@@ -346,11 +358,22 @@ class ExoSimulator:
 
 @functools.cache
 def _warm_memory(user: UserSpec, device: DeviceSpec, terrain_spec: TerrainSpec) -> MotorMemory:
+    """The user's practised motor memory: from the shipped file when it is current, else practised now."""
+    stored = memory_store.load(user, device, terrain_spec)
+    if stored is None:
+        return practise_memory(user, device, terrain_spec)
+    mem = MotorMemory(user.physiology.adaptation_rate)
+    mem.base[:], mem.push[:], mem.lift[:] = stored["base"], stored["push"], stored["lift"]
+    mem.warmup_falls = int(stored["warmup_falls"])
+    return mem
+
+
+def practise_memory(user: UserSpec, device: DeviceSpec, terrain_spec: TerrainSpec) -> MotorMemory:
     """The user's habitual torque pattern, practised over one lap (at least WARMUP_STRIDES strides).
 
     The user walks unassisted while the learning rate falls from ``BASE_LEARNING_RATE`` to zero, so
-    the pattern settles. Deterministic (learning uses no sensor noise) and cached per process, so
-    every episode of a user on a terrain starts from the same motor memory, in any process.
+    the pattern settles; after a fall the walk starts again from the lap's start, keeping what was
+    learned. Deterministic: learning uses no sensor noise, so every process gets the same memory.
     """
     sim = ExoSimulator(user, terrain_spec, device)
     sim.memory = MotorMemory(user.physiology.adaptation_rate)
@@ -362,7 +385,7 @@ def _warm_memory(user: UserSpec, device: DeviceSpec, terrain_spec: TerrainSpec) 
     falls = 0
     for k in range(steps):
         sim.practice_rate = BASE_LEARNING_RATE * (1.0 - k / steps)
-        if sim.step(zero).fall:  # start again from the lap's start, keeping what was learned
+        if sim.step(zero).fall:
             falls += 1
             sim._begin()
     sim.memory.warmup_falls = falls

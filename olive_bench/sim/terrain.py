@@ -15,7 +15,7 @@ import zlib
 
 import numpy as np
 
-from olive_bench.specs import Segment, SpecError, TerrainSpec
+from olive_bench.specs import SEGMENT_KINDS, Segment, SpecError, TerrainSpec
 
 RESOLUTION_M = 0.01
 """Spacing of the tabulated height profile (m)."""
@@ -114,10 +114,16 @@ class Terrain:
         self.heights = np.zeros((2, n))
         self._cobbles: list[tuple[SegmentSpan, np.ndarray, np.ndarray, np.ndarray]] = []
         self._span_index = np.zeros(n, dtype=np.int64)
+        self.kind_code = np.zeros(n, dtype=np.int64)
+        """Per sample: index into ``SEGMENT_KINDS`` of the segment there."""
+        self.tread_m = np.zeros(n)
+        """Per sample: tread depth (m) where the segment is stairs, else 0."""
         ys_feet = np.array([foot_y_m, -foot_y_m])  # left foot on +y, right foot on -y
         for k, sp in enumerate(spans):
             sel = (self.xs >= sp.x0 - 1e-9) & (self.xs < sp.x1 - 1e-9)
             self._span_index[sel] = k
+            self.kind_code[sel] = SEGMENT_KINDS.index(sp.segment.kind)
+            self.tread_m[sel] = sp.segment.tread_m
             u = self.xs[sel] - sp.x0
             seg = sp.segment
             if seg.kind == "stairs":
@@ -144,6 +150,20 @@ class Terrain:
         row = self.heights[side]
         return float(row[i % row.size] * (1.0 - f) + row[(i + 1) % row.size] * f)
 
+    def index(self, x: np.ndarray) -> np.ndarray:
+        """Sample indices of forward positions ``x`` (m), periodic."""
+        return np.floor(x / RESOLUTION_M).astype(np.int64) % self.xs.size
+
+    def window_spread(self, lo_m: float, hi_m: float) -> np.ndarray:
+        """(2, n) spread max - min of the surface over [x + lo_m, x + hi_m] for every sample x."""
+        lo, hi = int(np.floor(lo_m / RESOLUTION_M)), int(np.ceil(hi_m / RESOLUTION_M))
+        pad = max(abs(lo), abs(hi)) + 1
+        wrapped = np.concatenate([self.heights[:, -pad:], self.heights, self.heights[:, :pad]], axis=1)
+        win = np.lib.stride_tricks.sliding_window_view(wrapped, hi - lo + 1, axis=1)
+        start = pad + lo
+        win = win[:, start:start + self.xs.size]
+        return win.max(axis=2) - win.min(axis=2)
+
     def max_height(self, x0: float, x1: float, side: int) -> float:
         """Highest surface (m) under foot line ``side`` on [x0, x1] (m)."""
         i0 = int(np.floor(x0 / RESOLUTION_M))
@@ -157,6 +177,10 @@ class Terrain:
         i1 = int(np.ceil(x1 / RESOLUTION_M)) + 1
         h = self.heights[side, np.arange(i0, max(i1, i0 + 1)) % self.xs.size]
         return float(h.max() - h.min())
+
+    def span_index_at(self, x: float) -> int:
+        """Index into ``spans`` of the segment under ``x`` (m)."""
+        return int(self._span_index[int((x % self.lap_m) / RESOLUTION_M) % self.xs.size])
 
     def span_at(self, x: float) -> SegmentSpan:
         """The segment under forward position ``x`` (m)."""

@@ -1,0 +1,277 @@
+"""The single-agent Gymnasium environment: a simulated person walking with a bilateral hip exoskeleton."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator, StepOutput
+from olive_bench.sim.terrain import INTENTS
+from olive_bench.specs import terrain_names, user_names
+
+# ---------------------------------------------------------------------------- observation layout
+OBSERVATION_LAYOUT: tuple[tuple[str, str, str], ...] = tuple(
+    [(f"imu_{side}_{kind}_{axis}", "imu", "m/s^2" if kind == "acc" else "rad/s")
+     for side in ("left", "right") for kind in ("acc", "gyro") for axis in "xyz"]
+    + [("hip_angle_left", "hip", "rad"), ("hip_angle_right", "hip", "rad"),
+       ("hip_velocity_left", "hip", "rad/s"), ("hip_velocity_right", "hip", "rad/s")]
+    + [(f"emg_{side}_{m}", "emg", "MVC") for side in ("left", "right")
+       for m in ("gluteus_maximus", "rectus_femoris", "biceps_femoris", "vastus_lateralis")]
+    + [("vibration_left", "vibration", "N"), ("vibration_right", "vibration", "N")]
+    + [(f"context_{intent}", "context", "1") for intent in INTENTS]
+)
+"""(name, group, unit) of every observation element, in order."""
+OBSERVATION_NAMES: tuple[str, ...] = tuple(n for n, _, _ in OBSERVATION_LAYOUT)
+OBSERVATION_SLICES: dict[str, slice] = {
+    "imu": slice(0, 12), "hip": slice(12, 16), "emg": slice(16, 24), "vibration": slice(24, 26), "context": slice(26, 30),
+}
+"""Observation groups of the paper's state vector (eq:state) and their slices."""
+_OBS_HIGH = np.array([200.0] * 3 + [50.0] * 3 + [200.0] * 3 + [50.0] * 3 + [math.pi] * 2 + [40.0] * 2 + [5.0] * 8
+                     + [2000.0] * 2 + [1.0] * 4, dtype=np.float32)
+_OBS_LOW = np.concatenate([-_OBS_HIGH[:16], np.zeros(14, dtype=np.float32)])
+
+_ACC = [0, 1, 2, 6, 7, 8]
+_FORWARD_ACC = [0, 6]
+CONTEXT_MODES = ("none", "oracle")
+REWARD_TERMS = ("emg_decrease", "effort_proxy", "stability")
+DEFAULT_REWARD_WEIGHTS = (0.4, 0.3, 0.3)
+EMG_DELTA_SCALE = 0.002
+"""Step-to-step change of the smoothed mean EMG (MVC) that maps to 0.5 + 0.5 tanh(1) in the EMG term."""
+IMU_VARIANCE_REF = 25.0
+"""Thigh accelerometer-magnitude variance ((m/s^2)^2) that saturates the effort proxy's IMU part."""
+SWAY_REF = 4.0
+"""RMS forward acceleration deviation (m/s^2) that saturates the stability term's CoM part."""
+SMOOTHING_S = 0.5
+"""Time constant of the running sensor averages used by the reward (s)."""
+
+
+class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
+    """A simulated person walks with a bilateral hip exoskeleton; the agent commands the hip torques.
+
+    ## Description
+    A sagittal-plane person (trunk, pelvis, hip, knee and ankle each side, scaled to the user) walks
+    on a terrain lap that repeats without end, wearing a 2.4 kg hip exoskeleton with two 15 Nm
+    actuators. The person's gait, foot placement, motor memory, fatigue and adaptation to assistance
+    are simulated (``olive_bench.sim``). The agent sees only what the device senses and is scored on
+    ground truth the simulator knows (effort, centre of mass, safety), reported in ``info``.
+
+    ## Action Space
+    ``Box(-1, 1, (2,), float32)``: left and right hip torque as a fraction of the device limit
+    (positive flexes the hip). Values outside the box are clipped by the device's safety layer and
+    counted; NaN or infinite values raise ``ValueError``; a wrong shape raises ``ValueError``. The
+    safety layer also clamps the torque slew rate and stops torque that pushes past the hip's range
+    of motion; ``info["safety_events"]`` counts every intervention.
+
+    ## Observation Space
+    ``Box((30,), float32)``, the paper's state grouping (``OBSERVATION_SLICES``):
+
+    | index | group | content | unit |
+    |---|---|---|---|
+    | 0-5 | imu | left thigh IMU: accelerometer x, y, z, gyroscope x, y, z (mean of the 10 samples at 1 kHz) | m/s^2, rad/s |
+    | 6-11 | imu | right thigh IMU, same order | m/s^2, rad/s |
+    | 12-13 | hip | hip encoder flexion angle left, right | rad |
+    | 14-15 | hip | hip encoder flexion velocity left, right | rad/s |
+    | 16-19 | emg | left gluteus maximus, rectus femoris, biceps femoris, vastus lateralis envelope | fraction of MVC |
+    | 20-23 | emg | right leg, same order | fraction of MVC |
+    | 24-25 | vibration | actuator strut force vibration RMS left, right (1 kHz first difference) | N |
+    | 26-29 | context | one-hot intent walk, climb, slope, uneven; zeros unless ``context="oracle"`` | 1 |
+
+    ``OBSERVATION_NAMES`` names every element. Observations are clipped to the space's bounds and are
+    never NaN.
+
+    ## Rewards
+    The paper's shaped reward (eq:reward), every term on [0, 1] and in ``info["reward_terms"]``:
+    ``r = w1 * emg_decrease + w2 * (1 - effort_proxy) + w3 * (1 - stability)``, default weights
+    0.4 / 0.3 / 0.3. ``emg_decrease = 0.5 + 0.5 tanh(dEMG / EMG_DELTA_SCALE)`` with dEMG the step-to-step
+    decrease of the smoothed mean EMG; ``effort_proxy`` mixes thigh IMU acceleration variance and left-right
+    EMG asymmetry; ``stability`` is the RMS of a CoM-sway proxy (forward thigh acceleration deviation)
+    and hip-range step asymmetry. All three come from the device's sensors only.
+
+    ## Starting State
+    The walker starts at the beginning of the lap at a right heel strike, in the user's own gait,
+    with the user's practised (unassisted) motor memory and no expectation of assistance. Each reset
+    draws a new session: EMG electrode gains, IMU biases and all sensor noise come from the seed.
+
+    ## Episode End
+    ``terminated`` on a fall (pelvis far below or pitched far from the gait's reference, or trunk,
+    thigh or shank touching the ground; ``info["fall"]``). ``truncated`` by the registered time limit.
+
+    ## Arguments
+    ``user`` (a name in ``envs/users``), ``terrain`` (a name in ``envs/terrains``), ``population`` (a
+    tuple of users drawn uniformly at each reset instead of ``user``), ``context`` ("none" or
+    "oracle"), ``reward_weights`` (three non-negative floats), ``render_mode`` (None or "rgb_array").
+
+    ## Version History
+    * v0: first release.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        user: str = "P1",
+        terrain: str = "flat",
+        *,
+        population: tuple[str, ...] | None = None,
+        context: str = "none",
+        reward_weights: tuple[float, float, float] = DEFAULT_REWARD_WEIGHTS,
+        render_mode: str | None = None,
+    ) -> None:
+        if terrain not in terrain_names():
+            raise ValueError(f"unknown terrain {terrain!r}; valid choices: {', '.join(terrain_names())}")
+        users = tuple(population) if population is not None else (user,)
+        for u in users:
+            if u not in user_names():
+                raise ValueError(f"unknown user {u!r}; valid choices: {', '.join(user_names())}")
+        if not users:
+            raise ValueError("population must name at least one user")
+        if context not in CONTEXT_MODES:
+            raise ValueError(f"context must be one of {', '.join(CONTEXT_MODES)}; got {context!r}")
+        w = tuple(float(x) for x in reward_weights)
+        if len(w) != 3 or any(not math.isfinite(x) or x < 0 for x in w) or sum(w) <= 0:
+            raise ValueError(f"reward_weights must be three non-negative finite numbers, not all zero; got {reward_weights!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}; got {render_mode!r}")
+        self.users = users
+        self.terrain = terrain
+        self.context = context
+        self.reward_weights = w
+        self.render_mode = render_mode
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.observation_space = spaces.Box(_OBS_LOW, _OBS_HIGH, dtype=np.float32)
+        self._sims: dict[str, ExoSimulator] = {}
+        self.sim: ExoSimulator | None = None
+        self._renderer: Any = None
+        self._renderer_model: Any = None
+        self._walking_steps = 0
+
+    # ------------------------------------------------------------------ Gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        name = self.users[int(self.np_random.integers(len(self.users)))] if len(self.users) > 1 else self.users[0]
+        if name not in self._sims:
+            self._sims[name] = ExoSimulator(name, self.terrain)
+        self.sim = self._sims[name]
+        session_rng = np.random.default_rng(self.np_random.integers(2**63))
+        out = self.sim.reset(session_rng)
+        self._walking_steps = 0
+        self._init_reward_state(out)
+        obs = self._observation(out)
+        _, terms = self._reward(out)
+        return obs, self._info(out, terms)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self.sim is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (2,):
+            raise ValueError(f"action must have shape (2,) (left, right hip torque fraction); got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite; got {a.tolist()}")
+        out = self.sim.step(a)
+        self._walking_steps += int(out.heel_strike.sum())
+        obs = self._observation(out)
+        reward, terms = self._reward(out)
+        return obs, reward, bool(out.fall), False, self._info(out, terms)
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array" or self.sim is None:
+            return None
+        import mujoco
+
+        if self._renderer is None or self._renderer_model is not self.sim.model:
+            self._renderer = mujoco.Renderer(self.sim.model, 360, 480)
+            self._renderer_model = self.sim.model
+        self._renderer.update_scene(self.sim.data, camera="side")
+        return self._renderer.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------------ observation and reward
+    def _observation(self, out: StepOutput) -> np.ndarray:
+        obs = np.empty(30, dtype=np.float64)
+        obs[0:12] = out.imu.mean(axis=0)
+        obs[12:14] = out.hip_angle
+        obs[14:16] = out.hip_velocity
+        obs[16:24] = out.emg
+        obs[24:26] = out.vibration
+        obs[26:30] = 0.0
+        if self.context == "oracle":
+            obs[26 + out.intent_index] = 1.0
+        if not np.isfinite(obs).all():
+            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+        return np.clip(obs, _OBS_LOW, _OBS_HIGH).astype(np.float32)
+
+    def _init_reward_state(self, out: StepOutput) -> None:
+        self._emg_bar = float(out.emg.mean())
+        self._imu_var = 0.0
+        self._emg_asym = 0.0
+        self._fwd_mean = float(out.imu[:, _FORWARD_ACC].mean())
+        self._sway = 0.0
+        self._hip_hi = out.hip_angle.copy()
+        self._hip_lo = out.hip_angle.copy()
+
+    def _reward(self, out: StepOutput) -> tuple[float, dict[str, float]]:
+        """The shaped reward and its three terms, each on [0, 1], from sensor readings only."""
+        k = 1.0 - math.exp(-CONTROL_PERIOD_S / SMOOTHING_S)
+        emg_prev = self._emg_bar
+        self._emg_bar += k * (float(out.emg.mean()) - self._emg_bar)
+        emg_term = 0.5 + 0.5 * math.tanh((emg_prev - self._emg_bar) / EMG_DELTA_SCALE)
+        # effort proxy: IMU variance and contralateral load (EMG) asymmetry
+        acc = out.imu[:, _ACC]  # (n, 6)
+        mag = np.sqrt((acc * acc).reshape(-1, 2, 3).sum(axis=2))  # (n, 2)
+        self._imu_var += k * (float(mag.var(axis=0).mean()) - self._imu_var)
+        left, right = float(out.emg[:4].sum()), float(out.emg[4:].sum())
+        self._emg_asym += k * (abs(left - right) / max(left + right, 1e-6) - self._emg_asym)
+        effort = min(1.0, 0.5 * min(self._imu_var / IMU_VARIANCE_REF, 1.0) + 0.5 * self._emg_asym)
+        # stability: CoM sway proxy and bilateral step asymmetry from the hip encoders
+        fwd = float(out.imu[:, _FORWARD_ACC].mean())
+        self._fwd_mean += k * (fwd - self._fwd_mean)
+        self._sway += k * ((fwd - self._fwd_mean) ** 2 - self._sway)
+        sway = min(1.0, math.sqrt(self._sway) / SWAY_REF)
+        decay = 1.0 - math.exp(-CONTROL_PERIOD_S / 1.5)
+        self._hip_hi = np.maximum(out.hip_angle, self._hip_hi - decay * (self._hip_hi - self._hip_lo))
+        self._hip_lo = np.minimum(out.hip_angle, self._hip_lo + decay * (self._hip_hi - self._hip_lo))
+        rng = self._hip_hi - self._hip_lo
+        step_asym = float(abs(rng[0] - rng[1]) / max(rng.sum(), 1e-6))
+        phi = min(1.0, math.sqrt(0.5 * (sway**2 + step_asym**2)))
+        terms = {"emg_decrease": emg_term, "effort_proxy": effort, "stability": phi}
+        w1, w2, w3 = self.reward_weights
+        reward = (w1 * emg_term + w2 * (1.0 - effort) + w3 * (1.0 - phi)) / (w1 + w2 + w3)
+        return float(reward), terms
+
+    def _info(self, out: StepOutput, terms: dict[str, float]) -> dict[str, Any]:
+        assert self.sim is not None
+        return {
+            "metabolic_rate": out.metabolic_rate,
+            "human_hip_torque": out.human_hip_torque,
+            "human_joint_torque": out.human_joint_torque,
+            "exo_torque": out.exo_torque,
+            "com": out.com,
+            "com_velocity": out.com_velocity,
+            "com_acceleration": out.com_acceleration,
+            "com_jerk": out.com_jerk,
+            "guide_force": out.guide_force,
+            "guide_power": out.guide_power,
+            "gait_phase": out.gait_phase,
+            "heel_strike": out.heel_strike,
+            "walking_steps": self._walking_steps,
+            "terrain": out.terrain,
+            "intent": out.intent,
+            "fall": out.fall,
+            "fatigue": out.fatigue,
+            "safety_events": self.sim.safety.as_dict(),
+            "reward_terms": terms,
+            "user": self.sim.user.name,
+            "time_s": self.sim.time,
+        }
+
+
+__all__ = ["HipExoEnv", "OBSERVATION_LAYOUT", "OBSERVATION_NAMES", "OBSERVATION_SLICES", "REWARD_TERMS"]
