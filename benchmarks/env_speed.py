@@ -13,9 +13,14 @@ and is cached per process, so it is reported separately and never timed), then t
   step for olive-bench, ``frame_skip`` per step for Walker2d) on a copy of the final state, as
   control steps per second and real-time factor, and the resulting share of step time spent in
   ``mj_step``. The copy keeps the last control signals, so it approximates, not replays, the
-  rollout's physics (the mean contact count of both is printed as a sanity check);
+  rollout's physics (the mean contact count of both is printed as a sanity check). As a cross-check
+  the rollout is replayed (same seed, same actions) with every ``mujoco.mj_step`` call timed, which
+  gives the share of step time inside the physics along the real trajectory;
 * resident memory added by one more instance: RSS after creating and resetting a second instance of
-  the same environment, minus RSS before (MiB).
+  the same environment (the first still alive), minus RSS before (MiB), next to what MuJoCo itself
+  holds per instance (model and data buffers plus the arena's high-water mark);
+* the untimed first reset's wall time, and the process's CPU time over wall time during the timed
+  loop (below 100 %: another process or the VM host took the core).
 
 Policies: zero torque on every olive-bench terrain, plus a second flat row with uniform random
 actions from a seeded generator; seeded random actions for Walker2d, reset on termination. Actions
@@ -135,8 +140,10 @@ class Row:
     mj_steps_per_control_step: int = 0
     contacts_rollout: float = 0.0
     contacts_physics: float = 0.0
+    in_loop_physics_share: float = 0.0
     on_cpu_share: float = 0.0
     rss_per_env_mib: float = 0.0
+    mujoco_mib: float = 0.0
     target_rtf: float | None = None
     target_met: bool | None = None
     notes: list[str] = field(default_factory=list)
@@ -201,17 +208,48 @@ def physics_only(model: Any, data: Any, n_calls: int) -> tuple[float, float]:
     return elapsed, ncon_sum / max(n_calls, 1)
 
 
+def in_loop_physics_share(env: gym.Env, actions: np.ndarray, seed: int) -> float:
+    """Share of env.step wall time inside mujoco.mj_step, from a second, instrumented rollout.
+
+    The rollout restarts from the same seed with the same actions, so it follows the timed one; every
+    ``mujoco.mj_step`` call (both simulators call it through the module) is timed by a thin wrapper,
+    whose own cost (~0.1-0.3 us per call) is included in the mj_step time.
+    """
+    real = mujoco.mj_step
+    clock = time.perf_counter_ns
+    spent = [0]
+
+    def timed(*args: Any, **kwargs: Any) -> None:
+        t0 = clock()
+        real(*args, **kwargs)
+        spent[0] += clock() - t0
+
+    env.reset(seed=0)
+    mujoco.mj_step = timed
+    try:
+        wall, _, _, _ = rollout(env, actions, seed)
+    finally:
+        mujoco.mj_step = real
+    return spent[0] / max(int(wall.sum()), 1)
+
+
+_KEEP_ALIVE: list[gym.Env] = []
+
+
 def rss_per_instance(env_name: str) -> float:
-    """MiB of RSS added by creating and resetting one more instance of env_name."""
+    """MiB of RSS added by creating and resetting a second instance of env_name (the first is alive).
+
+    The second instance is kept alive until the process ends, so that freed pages are not reused by
+    later measurements; RSS is counted in whole pages and lazily touched memory (MuJoCo's arena) only
+    counts where the reset touched it.
+    """
     gc.collect()
     before = rss_bytes()
     env2 = gym.make(env_name)
     env2.reset(seed=1)
     gc.collect()
     after = rss_bytes()
-    env2.close()
-    del env2
-    gc.collect()
+    _KEEP_ALIVE.append(env2)
     return (after - before) / MIB
 
 
@@ -244,10 +282,11 @@ def measure(env_name: str, label: str, policy: str, terrain: str | None, seconds
     row.physics_steps_per_s = n / phys_s
     row.physics_rtf = row.physics_steps_per_s * dt
     row.physics_share = phys_s / total_s
-    env.close()
-    del env
 
+    row.in_loop_physics_share = in_loop_physics_share(env, actions, seed)
     row.rss_per_env_mib = rss_per_instance(env_name)
+    row.mujoco_mib = (model.nbuffer + data.nbuffer + data.maxuse_arena) / MIB
+    _KEEP_ALIVE.append(env)  # freed environments would let the next row's RSS delta reuse their pages
     if terrain in TARGETS_RTF:
         row.target_rtf = TARGETS_RTF[terrain]
         row.target_met = bool(row.rtf >= row.target_rtf)
@@ -268,9 +307,11 @@ COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("p99 us", "p99_us", ">.0f"),
     ("phys steps/s", "physics_steps_per_s", ">.0f"),
     ("phys RTF", "physics_rtf", ">.1f"),
-    ("mj_step %", "physics_pct", ">.0f"),
+    ("mj_step % copy", "physics_pct", ">.0f"),
+    ("mj_step % loop", "in_loop_pct", ">.0f"),
     ("ncon roll/phys", "contacts", ">"),
-    ("MiB/env", "rss_per_env_mib", ">.1f"),
+    ("MiB/env", "rss_per_env_mib", ">.2f"),
+    ("mj MiB", "mujoco_mib", ">.2f"),
     ("1st reset s", "first_reset_s", ">.2f"),
     ("on-cpu %", "on_cpu_pct", ">.0f"),
     ("target", "target", "<"),
@@ -280,6 +321,8 @@ COLUMNS: tuple[tuple[str, str, str], ...] = (
 def cell(row: Row, key: str, fmt: str) -> str:
     if key == "on_cpu_pct":
         value: Any = 100.0 * row.on_cpu_share
+    elif key == "in_loop_pct":
+        value = 100.0 * row.in_loop_physics_share
     elif key == "physics_pct":
         value = 100.0 * row.physics_share
     elif key == "contacts":
@@ -375,6 +418,9 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(row)
         print(f" {row.rtf:6.1f}x real time ({time.perf_counter() - t0:.1f} s)", flush=True)
 
+    for env in _KEEP_ALIVE:
+        env.close()
+    _KEEP_ALIVE.clear()
     meta["load_average_end"] = load_average()
     ticks_end = cpu_ticks(PINNED_CPU)
     steal = None
@@ -386,8 +432,15 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print("RTF = real-time factor (simulated s per wall s). phys = raw mujoco.mj_step only "
           f"({SUBSTEPS} per olive-bench step, frame_skip per Walker2d step) on a copy of the final state;")
-    print("mj_step % = physics-only time / env.step time. ncon = mean MuJoCo contacts in the rollout / in the "
-          "physics-only run. MiB/env = RSS added by a second instance.")
+    print("mj_step % copy = physics-only time / env.step time; mj_step % loop = time inside mj_step during an "
+          "instrumented replay of the rollout / its env.step time.")
+    print("ncon = mean MuJoCo contacts in the rollout / in the physics-only run.")
+    print("MiB/env = RSS added by creating and resetting a second instance (page-granular; the allocator may reuse "
+          "freed heap, so small models can read ~0);")
+    print("mj MiB = MuJoCo model + data buffers + arena high-water mark of the timed instance (what MuJoCo itself "
+          "holds per instance).")
+    print("1st reset s = the untimed first reset (the user's motor memory is computed once per user and terrain "
+          "and process, so later rows of the same pair read ~0).")
     print("on-cpu % = process CPU time / wall time over the timed loop (below ~100: the core was shared or the VM "
           "was descheduled).")
     for r in rows:

@@ -639,12 +639,17 @@ class MotorMemory:
         self.expected_exo[mode, (0, 1), b] += 0.5 * self.adaptation_rate * surprise
 
     def practise(self, mode: np.ndarray, phase: np.ndarray, servo: np.ndarray, guide_push: float, guide_lift: float,
-                 rate: float) -> None:
+                 guide_pitch: float, weight_share: np.ndarray, rate: float) -> None:
         """Fold the mean servo torque (2, 3) (Nm) into the habitual pattern at learning ``rate``.
 
         ``guide_push`` and ``guide_lift`` are the pelvis guide's mean forward and upward force (N): the
         user learns to push that much harder (or softer) so that walking needs no help from the guide.
+        ``guide_pitch`` (Nm, positive tilting the pelvis forward) is the guide's moment on the trunk:
+        the stance hips learn to produce it themselves, in proportion to ``weight_share`` (2,), as a
+        flexion torque of the stance hip tilts the pelvis forward.
         """
+        servo = servo.copy()
+        servo[:, 0] += weight_share * guide_pitch
         b = np.minimum((phase * PHASE_BINS).astype(np.int64), PHASE_BINS - 1)
         sides = (0, 1)
         for db, w in ((0, 0.5), (-1, 0.25), (1, 0.25)):

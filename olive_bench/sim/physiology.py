@@ -20,20 +20,28 @@ BASAL_W_PER_KG = 1.2
 """Resting metabolic rate (W/kg), Bhargava 2004."""
 HEAT_W_PER_KG_MUSCLE = 180.0
 """Activation plus maintenance heat at full activation (W per kg of muscle): (40+133)/2 + (74+111)/2."""
-ETA_POSITIVE = np.array([0.25, 0.6, 0.7])
+ETA_POSITIVE = np.array([0.25, 0.7, 0.8])
 """Apparent efficiency of positive work at hip, knee, ankle. Muscle alone gives 0.25 (Margaria); knee
 and ankle positive work in walking is largely elastic recoil of the patellar and Achilles tendons,
 whose apparent efficiency is higher (Sawicki and Ferris 2008 report 0.35-0.6 at the ankle; unverified)."""
 ETA_NEGATIVE = 1.2
 CAPACITY_NM_PER_KG = np.array([2.2, 2.4, 2.0])
 """Maximal joint torque per kg body mass, hip, knee, ankle, for strength 1 (unverified typical values)."""
-MUSCLE_MASS_FRACTION = np.array([0.060, 0.035, 0.015])
-"""Muscle mass crossing hip, knee and ankle per leg as a fraction of body mass (unverified)."""
-COCONTRACTION_GAIN = 0.8
+MUSCLE_MASS_FRACTION = np.array([0.070, 0.030, 0.012])
+"""Muscle mass acting at hip, knee and ankle per leg as a fraction of body mass: gluteals, iliopsoas,
+adductors and hamstrings at the hip; vasti at the knee; triceps surae at the ankle (unverified)."""
+COCONTRACTION_GAIN = 0.3
 """Antagonist activation per unit of reflexive (servo) torque, relative to the agonist's."""
 FATIGUE_RECOVERY_PER_S = 1.0 / 1800.0
 """Relative recovery rate of fatigue (1/s)."""
-ACTIVATION_EXPONENT = 2.0
+METABOLIC_SCALE = 0.2
+"""Calibration of the muscle terms: the joint-level model above, driven by the simulated user's
+tracking torques, overstates muscle work about five-fold (reflexive corrections do positive and
+negative work that real muscles partly store elastically). The scale brings unassisted level
+walking of the reference user P1 at 1.25 m/s to about 3.5 W/kg gross (DOMAIN.md section 5;
+measured 3.2-4.0 W/kg in the literature). It scales every muscle term alike, so relative effort
+changes are those of the model. Measured by benchmarks/validate_sim.py."""
+ACTIVATION_EXPONENT = 3.0
 """Heat grows faster than linearly with activation (recruitment of costlier fast fibres); optimal-control
 gait models use exponents of 2 to 3 (unverified)."""
 
@@ -73,7 +81,7 @@ class EffortModel:
         heat = HEAT_W_PER_KG_MUSCLE * (self.muscle_kg * a**ACTIVATION_EXPONENT).sum(axis=(1, 2))
         power = tau * omega
         work = (np.maximum(power, 0.0) / ETA_POSITIVE).sum(axis=(1, 2)) - np.minimum(power, 0.0).sum(axis=(1, 2)) / ETA_NEGATIVE
-        rate = BASAL_W_PER_KG + float(np.mean(heat + work)) / self.mass_kg
+        rate = BASAL_W_PER_KG + METABOLIC_SCALE * float(np.mean(heat + work)) / self.mass_kg
         mean_a = a.mean(axis=0)
         load = mean_a.mean(axis=1) / self._ref_activation
         self.fatigue += dt * (self.fatigue_rate_per_hour / 3600.0 * load - FATIGUE_RECOVERY_PER_S * self.fatigue * 0.1)

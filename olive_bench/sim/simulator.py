@@ -48,7 +48,7 @@ CLOCK_WARP_PER_M = 3.0
 """Relative gait-clock rate change per metre of pelvis lead over the plan."""
 MAX_CLOCK_SLOWDOWN = 0.15
 MAX_CLOCK_SPEEDUP = 0.03
-WARMUP_STRIDES = 16
+WARMUP_STRIDES = 24
 PRACTICE_MAX_ERROR_RAD = np.radians(8.0)
 """No practice while a joint is this far off its set-point: a stumble is not practice."""
 """Unassisted strides walked once per user and terrain to learn the user's own torque pattern."""
@@ -295,7 +295,8 @@ class ExoSimulator:
         # ground truth
         guide = mean[ix["guide"]]
         if self.practice_rate > 0.0 and np.abs(self.joint_angles() - tg.q).max() < PRACTICE_MAX_ERROR_RAD:
-            self.memory.practise(tg.mode, tg.phase, tau_servo_mean, float(guide[0]), float(guide[1]), self.practice_rate)
+            self.memory.practise(tg.mode, tg.phase, tau_servo_mean, float(guide[0]), float(guide[1]), float(guide[2]),
+                                 tg.weight_share, self.practice_rate)
         guide_power = float(np.einsum("ij,ij->", buf[:, ix["guide"]], buf[:, ix["root_v"]])) / n
         com = last[ix["com"]].copy()
         com[0] += self.lap_offset
