@@ -29,8 +29,11 @@ from olive_bench.sim.terrain import GAIT_MODES, Terrain
 from olive_bench.specs import SEGMENT_KINDS, UserSpec
 
 _SLOPE, _STAIRS, _COBBLES = (SEGMENT_KINDS.index(k) for k in ("slope", "stairs", "cobbles"))
+_STAIRS_DOWN_MODE = GAIT_MODES.index("stairs_down")
 PHASE_BINS = 50
 """Phase resolution of the user's learned torque patterns (bins per stride)."""
+MAX_PELVIS_VERTICAL_SPEED = 0.3
+"""Largest rate of the pelvis height reference (m/s): the body rises onto a higher foot gradually."""
 PITCH_TIME_CONSTANT_S = 0.4
 """Time constant of trunk lean changes between gait modes (s)."""
 LOWERING_START = 0.7
@@ -507,7 +510,8 @@ class GaitPlanner:
         for side in (0, 1):
             nxt = legs[side][1]
             support = feet[1 - side]
-            if feet[side] is None and phase[side] > LOWERING_START and support is not None and nxt.z < support[1] - 0.03:
+            if (feet[side] is None and phase[side] > LOWERING_START and support is not None
+                    and nxt.mode == _STAIRS_DOWN_MODE and nxt.z < support[1] - 0.03):
                 ax, az, _, _ = self._stance_foot(nxt, 0.0, side)
                 z_land = self._hip_height(x_ref, [(ax, az)])
                 if z_land < z_cand:
@@ -517,7 +521,9 @@ class GaitPlanner:
         if not math.isfinite(self._z_ref):
             self._z_ref = z_cand
         alpha = 1.0 - math.exp(-dt_real / 0.04)
-        self._z_ref += alpha * (z_cand - self._z_ref)
+        dz = alpha * (z_cand - self._z_ref)
+        limit = MAX_PELVIS_VERTICAL_SPEED * dt_real
+        self._z_ref += min(max(dz, -limit), limit)
         # the trunk's lean changes smoothly between gait modes
         target_pitch = self._pitch_ref(int(f1.mode))
         if not math.isfinite(self._pitch):
