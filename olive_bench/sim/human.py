@@ -29,7 +29,6 @@ from olive_bench.sim.terrain import GAIT_MODES, Terrain
 from olive_bench.specs import SEGMENT_KINDS, UserSpec
 
 _SLOPE, _STAIRS, _COBBLES = (SEGMENT_KINDS.index(k) for k in ("slope", "stairs", "cobbles"))
-_STAIRS_DOWN_MODE = GAIT_MODES.index("stairs_down")
 PHASE_BINS = 50
 """Phase resolution of the user's learned torque patterns (bins per stride)."""
 MAX_PELVIS_VERTICAL_SPEED = 0.3
@@ -227,9 +226,11 @@ class GaitPlanner:
         z, pitch = self._foot_pose_on_ground(best, side)
         dz = z - prev.z
         label = terrain.label_at(0.5 * (best + prev.x))
-        if dz > 0.05:
+        between = terrain.kind_code[terrain.index(np.linspace(prev.x, best, 8))]
+        stepping = bool((between == _STAIRS).any()) and abs(dz) > 0.05
+        if stepping and dz > 0:
             mode = GAIT_MODES.index("stairs_up")
-        elif dz < -0.05:
+        elif stepping:
             mode = GAIT_MODES.index("stairs_down")
         elif label in ("slope_up", "slope_down"):
             mode = GAIT_MODES.index(label)
@@ -505,13 +506,13 @@ class GaitPlanner:
         x_ref = self._pelvis_x(tt) + self._x_offset
         # pelvis height: as high as the stance legs reach, smoothed
         z_cand = self._hip_height(x_ref, [(ft[0], ft[1]) for ft in feet if ft is not None])
-        # stepping down: lower the body on the support leg before the swing foot lands, so the landing
-        # leg is not asked to drop the body a whole step at once
+        # landing lower than the support ankle (a step down, or the support heel already rising): lower
+        # the body on the support leg before the swing foot lands, so the landing leg is not asked to
+        # drop the body all at once
         for side in (0, 1):
             nxt = legs[side][1]
             support = feet[1 - side]
-            if (feet[side] is None and phase[side] > LOWERING_START and support is not None
-                    and nxt.mode == _STAIRS_DOWN_MODE and nxt.z < support[1] - 0.03):
+            if feet[side] is None and phase[side] > LOWERING_START and support is not None and nxt.z < support[1] - 0.03:
                 ax, az, _, _ = self._stance_foot(nxt, 0.0, side)
                 z_land = self._hip_height(x_ref, [(ax, az)])
                 if z_land < z_cand:

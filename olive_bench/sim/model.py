@@ -225,7 +225,9 @@ def build_model(
         shank = thigh.add("body", name=f"shank_{side}", pos=[0, 0, -d.thigh_m])
         shank.add("joint", name=f"knee_{side}", type="hinge", axis=[0, 1, 0], range=[-0.05, 2.4], limited=True)
         _inertial(shank, d.shank_kg, -_SHANK_COM * d.shank_m, d.shank_m, _SHANK_RG)
-        shank.add("geom", name=f"shank_{side}", type="capsule", fromto=[0, 0, 0, 0, 0, -d.shank_m],
+        # the collision capsule stops short of the ankle: the foot's spheres are the foot's contact, and a
+        # shank touching the ground (a trip) should mean the shin, not the malleoli
+        shank.add("geom", name=f"shank_{side}", type="capsule", fromto=[0, 0, 0, 0, 0, -(d.shank_m - 0.08)],
                   size=[0.045 * d.height_m / 1.75], material="skin", conaffinity=1, mass=0)
         foot = shank.add("body", name=f"foot_{side}", pos=[0, 0, -d.shank_m])
         foot.add("joint", name=f"ankle_{side}", type="hinge", axis=[0, -1, 0], range=[-0.75, 0.75], limited=True)

@@ -1,0 +1,1115 @@
+#!/usr/bin/env python
+"""Validation envelope of the simulated user: gait, robustness, assistance signal, personalisation.
+
+Every figure printed here comes from a simulation run in this invocation; nothing is read from a
+file or typed in. The five sections follow the issue's 'Validation envelope':
+
+1. **Unassisted gait** of P1 (10 s settling, then 40 s recorded) on every terrain: measured mean
+   speed from the CoM x position (m/s); phase-averaged hip angle (deg, 50 bins of each leg's own gait
+   phase, both legs averaged) against DOMAIN.md section 1 (peak extension -2 to -10 deg at 52-56 %,
+   peak flexion 34 to 37 deg at 87-90 %, with a printed tolerance); phase-averaged hip moment peaks
+   (Nm/kg, flexion positive: the extensor peak is the most negative value, the flexor peak the most
+   positive; each 0.5-1.2 Nm/kg in magnitude); RMS of the human hip torque (Nm/kg, below 0.6); RMS of
+   the pelvis guide's vertical force (% of body weight m g, below 10 % on flat, slope and uneven
+   ground; stairs and course are reported without a bound).
+2. **Robustness**: every user on every terrain walks ``--minutes`` simulated minutes under zero
+   torque, seeded uniform random torque in [-1, 1] of the limit per control step, and adversarial
+   torque (full limit against the user's hip moment of the previous step). A fall, a NaN output or
+   a MuJoCo warning is counted; after a fall or a NaN the session restarts from a new seed until the
+   time is used.
+3. **Assistance signal** on P1, flat: the unassisted hip-moment profile of section 1 (per side,
+   50 bins, Nm) scaled to a 0.2 Nm/kg peak is commanded from the current gait phase, and so is its
+   negation; 60 s per condition from the same seed. Net metabolic rate (gross minus the basal
+   1.2 W/kg) over the last 30 s against zero torque: reduction = 100 (C_zero - C) / C_zero (%).
+4. **Personalisation**: a grid of 24 four-parameter timing profiles (DOMAIN.md section 2; see
+   ``sweep_grid``) on P1-P6, flat, 40 s per run, net metabolic reduction over 10-40 s against zero
+   torque for the same user and seed. It passes if no single profile comes within 2 percentage
+   points of every user's own best.
+5. **Non-stationarity**: (a) fatigue: P1, flat, zero torque for 2 x ``--minutes`` (20 min by
+   default): mean EMG (MVC) and mean |human hip torque| (Nm) in the first and last 60 s; (b) the same
+   grid on stairs for P1: its best profile should differ from the best on flat.
+
+Runs execute in a pool of spawned processes (``--workers``, default 2), one task per user x terrain
+x condition (or profile); each finished task prints a progress line, and a task that raises is
+reported with a traceback summary instead of stopping the script. The summary lists PASS / FAIL
+(or ERROR where a run failed) per figure; the exit status is 0 whatever the outcome, like every
+script in ``benchmarks/``. All figures, the command line and the versions go to ``--json``.
+
+    python benchmarks/validate_sim.py --quick         # smoke run: 60 s robustness, P1 and Hemiparetic
+    python benchmarks/validate_sim.py                 # full run: 10 simulated minutes per robustness task
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+# two worker processes on two cores: keep BLAS/OpenMP to one thread each (inherited by spawned workers)
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import multiprocessing  # noqa: E402
+import platform  # noqa: E402
+import shlex  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+import traceback  # noqa: E402
+import zlib  # noqa: E402
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any, Callable  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+# ---------------------------------------------------------------------------- constants
+REPO_ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_JSON = REPO_ROOT / "benchmarks" / "results" / "validate_sim.json"
+N_BINS = 50
+"""Gait-phase bins of every phase-averaged profile (2 % of the gait cycle each)."""
+GRAVITY_M_PER_S2 = 9.81
+DEFAULT_MINUTES = 10.0
+QUICK_MINUTES = 1.0
+QUICK_USERS = ("P1", "Hemiparetic")
+SWEEP_USERS = ("P1", "P2", "P3", "P4", "P5", "P6")
+CONDITIONS = ("zero", "random", "adversarial")
+"""Robustness conditions: no torque, uniform random torque, full torque against the user's hip moment."""
+
+REFERENCE_USER = "P1"
+NOMINAL_SPEED_MPS = 1.25
+SETTLE_S = 10.0
+"""Unassisted walking discarded before a gait recording starts (s)."""
+GAIT_RECORD_S = 40.0
+"""Length of the recorded unassisted gait of section 1, also the source of section 3's profile (s)."""
+
+# section 1: DOMAIN.md sections 1 and 2
+HIP_EXTENSION_DEG = (-10.0, -2.0)
+HIP_EXTENSION_PHASE = (0.52, 0.56)
+HIP_FLEXION_DEG = (34.0, 37.0)
+HIP_FLEXION_PHASE = (0.87, 0.90)
+ANGLE_TOLERANCE_DEG = 3.0
+"""Allowed excursion of a hip angle peak beyond its normative band (deg)."""
+PHASE_TOLERANCE = 0.04
+"""Allowed excursion of a peak's timing beyond its normative band (fraction of the gait cycle: 2 bins)."""
+MOMENT_PEAK_NM_PER_KG = (0.5, 1.2)
+HIP_TORQUE_RMS_MAX_NM_PER_KG = 0.6
+GUIDE_VERTICAL_MAX_FRACTION = 0.10
+"""Bound on the guide's vertical force RMS as a fraction of body weight (mass * g)."""
+GUIDE_BOUNDED_TERRAINS = ("flat", "slope", "uneven")
+GUIDE_REPORTED_TERRAINS = ("stairs", "course")
+
+# section 3
+ASSIST_PEAK_NM_PER_KG = 0.2
+ASSIST_RUN_S = 60.0
+ASSIST_WINDOW_S = 30.0
+"""Metabolic rate and EMG are averaged over the last ASSIST_WINDOW_S of each run (s)."""
+ASSIST_MIN_REDUCTION_PCT = 8.0
+
+# section 4
+SWEEP_RUN_S = 40.0
+SWEEP_WINDOW_S = 30.0
+"""The sweep averages over the last 30 s of each 40 s run (10-40 s after the reset)."""
+PERSONALISATION_MARGIN_PP = 2.0
+
+# section 5
+FATIGUE_WINDOW_S = 60.0
+FATIGUE_SESSION_FACTOR = 2.0
+"""The fatigue session lasts this many times ``--minutes`` (20 min at the default 10)."""
+
+
+def steps_for(seconds: float) -> int:
+    """Number of 10 ms control steps in ``seconds`` of simulated time."""
+    from olive_bench.sim.simulator import CONTROL_PERIOD_S
+
+    return int(round(seconds / CONTROL_PERIOD_S))
+
+
+def task_seed(base: int, key: str) -> int:
+    """A reproducible seed for a task, from the base seed and a stable key (CRC32, not ``hash``)."""
+    return (base * 1_000_003 + zlib.crc32(key.encode())) % 2**32
+
+
+# ---------------------------------------------------------------------------- assistance profiles
+def smoothstep(x: np.ndarray) -> np.ndarray:
+    """The cubic 3x^2 - 2x^3 on [0, 1]: zero slope at both ends (Zhang et al. 2017's rise and fall)."""
+    return x * x * (3.0 - 2.0 * x)
+
+
+def timing_profile(phase: np.ndarray, onset: float, peak: float, end: float, peak_value: float) -> np.ndarray:
+    """The four-parameter profile of DOMAIN.md section 2 at ``phase`` (fraction of the gait cycle).
+
+    Zero outside [onset, end]; a cubic rise from onset to ``peak_value`` at ``peak`` and a cubic fall
+    back to zero at ``end``, both with zero slope at their ends. Times are fractions of the cycle and
+    may wrap through heel strike (onset 0.9, peak 0.1, end 0.3 covers late swing and early stance).
+    The unit of the result is that of ``peak_value`` (here Nm/kg; its sign selects flexion or extension).
+    """
+    rise = (peak - onset) % 1.0
+    total = (end - onset) % 1.0
+    if not 0.0 < rise < total:
+        raise ValueError(f"need onset < peak < end around the cycle; got {onset}, {peak}, {end}")
+    d = np.mod(np.asarray(phase, dtype=float) - onset, 1.0)
+    out = np.zeros_like(d)
+    up = d < rise
+    down = (d >= rise) & (d < total)
+    out[up] = peak_value * smoothstep(d[up] / rise)
+    out[down] = peak_value * (1.0 - smoothstep((d[down] - rise) / (total - rise)))
+    return out
+
+
+def sweep_grid() -> list[dict[str, Any]]:
+    """The 24 timing profiles of sections 4 and 5b; times in fractions of the gait cycle, torque in Nm/kg.
+
+    Flexion is positive. The families:
+
+    * F (8): hip-flexion assistance around push-off and early swing, +0.12 Nm/kg:
+      onset {0.45, 0.55} x peak {0.60, 0.70} x end {0.80, 0.90};
+    * E (8): hip-extension assistance in late swing and early stance, -0.12 Nm/kg:
+      onset {0.90, 0.00} x peak {0.10, 0.20} x end {0.30, 0.40};
+    * L (4): flexion assistance in late stance (the biological flexor moment peaks at 50-56 %),
+      +0.12 Nm/kg: onset {0.30, 0.35} x peak 0.50 x end {0.65, 0.70};
+    * M (4): magnitude: the F centre (0.50, 0.65, 0.85) at +0.06 and +0.16 Nm/kg and the E centre
+      (0.95, 0.15, 0.35) at -0.06 and -0.16 Nm/kg.
+
+    The largest torque, 0.16 Nm/kg on the 90 kg P4, is 14.4 Nm, inside the 15 Nm limit.
+    """
+    grid: list[dict[str, Any]] = []
+
+    def add(family: str, onset: float, peak: float, end: float, torque: float) -> None:
+        name = f"{family}{sum(p['family'] == family for p in grid) + 1} {torque:+.2f} " \
+               f"{onset * 100:02.0f}-{peak * 100:02.0f}-{end * 100:02.0f}"
+        grid.append({"name": name, "family": family, "onset": onset, "peak": peak, "end": end,
+                     "peak_nm_per_kg": torque})
+
+    for onset in (0.45, 0.55):
+        for peak in (0.60, 0.70):
+            for end in (0.80, 0.90):
+                add("F", onset, peak, end, +0.12)
+    for onset in (0.90, 0.00):
+        for peak in (0.10, 0.20):
+            for end in (0.30, 0.40):
+                add("E", onset, peak, end, -0.12)
+    for onset in (0.30, 0.35):
+        for end in (0.65, 0.70):
+            add("L", onset, 0.50, end, +0.12)
+    for torque in (+0.06, +0.16):
+        add("M", 0.50, 0.65, 0.85, torque)
+    for torque in (-0.06, -0.16):
+        add("M", 0.95, 0.15, 0.35, torque)
+    return grid
+
+
+def periodic_interp(table: np.ndarray, phase: float) -> float:
+    """Linear interpolation of a periodic 50-bin profile (values at bin centres) at ``phase`` in [0, 1)."""
+    n = table.shape[-1]
+    x = phase * n - 0.5
+    i0 = math.floor(x)
+    w = x - i0
+    return float((1.0 - w) * table[i0 % n] + w * table[(i0 + 1) % n])
+
+
+def phase_average(values: np.ndarray, phase: np.ndarray, bins: int = N_BINS) -> np.ndarray:
+    """Mean of ``values`` (n,) in ``bins`` equal bins of ``phase`` (n,) in [0, 1); NaN in an empty bin."""
+    idx = np.clip((np.asarray(phase) * bins).astype(int), 0, bins - 1)
+    total = np.bincount(idx, weights=values, minlength=bins)
+    count = np.bincount(idx, minlength=bins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, total / np.maximum(count, 1), np.nan)
+
+
+# ---------------------------------------------------------------------------- controllers
+class Controller:
+    """Maps the latest step output to the next command (2,), fraction of the torque limit."""
+
+    def reset(self, seed: int) -> None:
+        """Start of a session (also after a fall)."""
+
+    def __call__(self, out: Any) -> np.ndarray:
+        raise NotImplementedError
+
+
+class ZeroTorque(Controller):
+    def __call__(self, out: Any) -> np.ndarray:
+        return np.zeros(2)
+
+
+class RandomTorque(Controller):
+    """Uniform in [-1, 1] per side and control step, from a seeded generator."""
+
+    def __init__(self, seed: int) -> None:
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng([self.seed, seed])
+
+    def __call__(self, out: Any) -> np.ndarray:
+        return self.rng.uniform(-1.0, 1.0, 2)
+
+
+class AdversarialTorque(Controller):
+    """Full limit against the user's hip moment of the previous step: -sign(human_hip_torque)."""
+
+    def __call__(self, out: Any) -> np.ndarray:
+        return -np.sign(out.human_hip_torque)
+
+
+class PhaseTorque(Controller):
+    """Torque (Nm) as a function of each leg's current gait phase, commanded as a fraction of the limit."""
+
+    def __init__(self, torque_nm: Callable[[int, float], float], limit_nm: float) -> None:
+        self.torque_nm = torque_nm
+        self.limit_nm = limit_nm
+
+    def __call__(self, out: Any) -> np.ndarray:
+        tau = [self.torque_nm(side, float(out.gait_phase[side])) for side in (0, 1)]
+        return np.clip(np.array(tau) / self.limit_nm, -1.0, 1.0)
+
+
+def make_controller(spec: dict[str, Any], mass_kg: float, limit_nm: float) -> Controller:
+    """Build a controller from its JSON-able spec (so that tasks can be pickled to spawned workers).
+
+    Kinds: ``zero``; ``random`` (``seed``); ``adversarial``; ``table`` (``table_nm``: (2, 50) torque in Nm
+    per side and phase bin); ``timing`` (``onset``, ``peak``, ``end`` as cycle fractions and
+    ``peak_nm_per_kg``, applied to both legs at their own phase).
+    """
+    kind = spec["kind"]
+    if kind == "zero":
+        return ZeroTorque()
+    if kind == "random":
+        return RandomTorque(int(spec["seed"]))
+    if kind == "adversarial":
+        return AdversarialTorque()
+    if kind == "table":
+        table = np.asarray(spec["table_nm"], dtype=float)
+        if table.shape != (2, N_BINS) or not np.isfinite(table).all():
+            raise ValueError(f"table_nm must be a finite (2, {N_BINS}) array; got shape {table.shape}")
+        return PhaseTorque(lambda side, ph: periodic_interp(table[side], ph), limit_nm)
+    if kind == "timing":
+        args = (spec["onset"], spec["peak"], spec["end"], spec["peak_nm_per_kg"] * mass_kg)
+        timing_profile(np.zeros(1), *args)  # validates the timing once
+        return PhaseTorque(lambda side, ph: float(timing_profile(np.array([ph]), *args)[0]), limit_nm)
+    raise ValueError(f"unknown controller kind {kind!r}; valid: zero, random, adversarial, table, timing")
+
+
+# ---------------------------------------------------------------------------- rollout
+RECORDED = {
+    "phase": (2,), "hip_angle": (2,), "hip_torque": (2,), "exo_torque": (2,), "guide": (3,),
+    "com_x": (), "metabolic": (), "emg": (), "guide_power": (), "episode": (),
+}
+"""Per-step series a recorded rollout keeps: gait phase (1), hip angle (rad), human and exo hip torque
+(Nm), guide force (N, N, Nm), CoM x (m), gross metabolic rate (W/kg), mean of the 8 EMG channels (MVC),
+guide power (W), and the index of the session (it changes after a fall)."""
+
+
+@dataclasses.dataclass
+class Rollout:
+    """What one task's walking produced. ``series`` arrays are shaped (recorded steps, ...)."""
+
+    user: str
+    terrain: str
+    sim_s: float
+    sessions: int
+    falls: int
+    nans: int
+    warnings: dict[str, int]
+    safety: dict[str, int]
+    mass_kg: float
+    limit_nm: float
+    fatigue_end: list[float]
+    series: dict[str, np.ndarray]
+
+    @property
+    def warning_total(self) -> int:
+        return int(sum(self.warnings.values()))
+
+
+def warning_counts(data: Any) -> dict[str, int]:
+    """MuJoCo's warning counters of ``data`` by name (``mujoco.mjtWarning``), non-zero ones only."""
+    counts = {}
+    for name, member in mujoco.mjtWarning.__members__.items():
+        if name == "mjNWARNING":
+            continue
+        n = int(data.warning[int(member)].number)
+        if n:
+            counts[name] = n
+    return counts
+
+
+def output_is_finite(out: Any) -> bool:
+    """True when every numeric field of a ``StepOutput`` is finite."""
+    for f in dataclasses.fields(out):
+        v = getattr(out, f.name)
+        if isinstance(v, np.ndarray):
+            if v.dtype.kind == "f" and not np.isfinite(v).all():
+                return False
+        elif isinstance(v, float) and not math.isfinite(v):
+            return False
+    return True
+
+
+def _add_counts(total: dict[str, int], more: dict[str, int]) -> None:
+    for k, v in more.items():
+        total[k] = total.get(k, 0) + v
+
+
+def rollout(user: str, terrain: str, controller_spec: dict[str, Any], seconds: float, seed: int,
+            record_from_s: float | None = None) -> Rollout:
+    """Walk ``seconds`` of simulated time under a controller; restart from a new seed after a fall or a NaN.
+
+    Args:
+        user, terrain: suite names.
+        controller_spec: see ``make_controller``.
+        seconds: simulated time to use up (s); the steps of a restart's first measurement are not counted.
+        seed: seed of the first session; session ``i`` uses ``[seed, i]``.
+        record_from_s: keep per-step series (``RECORDED``) from this simulated time on; None keeps none.
+    """
+    from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
+
+    sim = ExoSimulator(user, terrain)
+    mass, limit = float(sim.user.mass_kg), float(sim.device.torque_limit_nm)
+    ctrl = make_controller(controller_spec, mass, limit)
+    n = steps_for(seconds)
+    first_rec = n if record_from_s is None else min(n, steps_for(record_from_s))
+    series = {k: np.empty((n - first_rec, *shape)) for k, shape in RECORDED.items()}
+    warnings: dict[str, int] = {}
+    safety: dict[str, int] = {}
+    falls = nans = 0
+    session = 0
+
+    def start(i: int) -> Any:
+        ctrl.reset(i)
+        return sim.reset(np.random.default_rng([seed, i]))
+
+    out = start(session)
+    for k in range(n):
+        out = sim.step(ctrl(out))
+        finite = output_is_finite(out)
+        if k >= first_rec:
+            r = k - first_rec
+            series["phase"][r] = out.gait_phase
+            series["hip_angle"][r] = out.joint_angle[:, 0]
+            series["hip_torque"][r] = out.human_hip_torque
+            series["exo_torque"][r] = out.exo_torque
+            series["guide"][r] = out.guide_force
+            series["com_x"][r] = out.com[0]
+            series["metabolic"][r] = out.metabolic_rate
+            series["emg"][r] = float(np.mean(out.emg))
+            series["guide_power"][r] = out.guide_power
+            series["episode"][r] = session
+        if out.fall or not finite:
+            falls += int(finite)
+            nans += int(not finite)
+            _add_counts(warnings, warning_counts(sim.data))
+            _add_counts(safety, sim.safety.as_dict())
+            session += 1
+            out = start(session)
+    _add_counts(warnings, warning_counts(sim.data))
+    _add_counts(safety, sim.safety.as_dict())
+    return Rollout(user=user, terrain=terrain, sim_s=n * CONTROL_PERIOD_S, sessions=session + 1, falls=falls,
+                   nans=nans, warnings=warnings, safety=safety, mass_kg=mass, limit_nm=limit,
+                   fatigue_end=[float(x) for x in sim.effort.fatigue], series=series)
+
+
+def mean_speed(com_x: np.ndarray, episode: np.ndarray, dt: float) -> float:
+    """Mean forward speed (m/s): CoM x displacement within each session, summed, over the recorded time."""
+    dist = 0.0
+    for e in np.unique(episode):
+        x = com_x[episode == e]
+        dist += float(x[-1] - x[0])
+    return dist / (len(com_x) * dt) if len(com_x) else math.nan
+
+
+def rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else math.nan
+
+
+def _counts(r: Rollout) -> dict[str, Any]:
+    return {"sim_s": r.sim_s, "sessions": r.sessions, "falls": r.falls, "nans": r.nans,
+            "warnings": r.warning_total, "warning_kinds": r.warnings, "safety": r.safety}
+
+
+# ---------------------------------------------------------------------------- tasks (run in workers)
+def task_gait(t: dict[str, Any]) -> dict[str, Any]:
+    """Unassisted walking of one user on one terrain: speed, phase-averaged hip angle and moment, RMS figures.
+
+    Returns profiles as lists of 50 bins: ``hip_angle_deg`` (2 sides + mean), ``hip_moment_nm`` (per side,
+    Nm, flexion positive; section 3's source) and ``hip_moment_nm_per_kg`` (mean of the sides).
+    """
+    from olive_bench.sim.physiology import BASAL_W_PER_KG
+    from olive_bench.sim.simulator import CONTROL_PERIOD_S
+
+    r = rollout(t["user"], t["terrain"], {"kind": "zero"}, SETTLE_S + GAIT_RECORD_S, t["seed"], SETTLE_S)
+    s = r.series
+    angle = np.degrees(s["hip_angle"])
+    angle_prof = np.array([phase_average(angle[:, i], s["phase"][:, i]) for i in (0, 1)])
+    moment_prof = np.array([phase_average(s["hip_torque"][:, i], s["phase"][:, i]) for i in (0, 1)])
+    weight_n = r.mass_kg * GRAVITY_M_PER_S2
+    return {
+        **_counts(r),
+        "mass_kg": r.mass_kg,
+        "body_weight_n": weight_n,
+        "speed_mps": mean_speed(s["com_x"], s["episode"], CONTROL_PERIOD_S),
+        "hip_angle_deg": {"left": angle_prof[0].tolist(), "right": angle_prof[1].tolist(),
+                          "mean": np.nanmean(angle_prof, axis=0).tolist()},
+        "hip_moment_nm": moment_prof.tolist(),
+        "hip_moment_nm_per_kg": (np.nanmean(moment_prof, axis=0) / r.mass_kg).tolist(),
+        "hip_torque_rms_nm_per_kg": rms(s["hip_torque"]) / r.mass_kg,
+        "guide_rms_n": [rms(s["guide"][:, 0]), rms(s["guide"][:, 1])],
+        "guide_pitch_rms_nm": rms(s["guide"][:, 2]),
+        "guide_vertical_rms_bw": rms(s["guide"][:, 1]) / weight_n,
+        "guide_mean_power_w": float(np.mean(s["guide_power"])),
+        "net_metabolic_w_per_kg": float(np.mean(s["metabolic"])) - BASAL_W_PER_KG,
+    }
+
+
+def task_robust(t: dict[str, Any]) -> dict[str, Any]:
+    """One user x terrain x condition walking ``seconds``: falls, NaNs and MuJoCo warnings."""
+    spec = {"kind": t["condition"]}
+    if t["condition"] == "random":
+        spec["seed"] = t["seed"]
+    return _counts(rollout(t["user"], t["terrain"], spec, t["seconds"], t["seed"]))
+
+
+def task_controlled(t: dict[str, Any]) -> dict[str, Any]:
+    """One controller for ``seconds``; means over the last ``window_s``: net metabolic rate (W/kg), mean
+    EMG (MVC), mean |human hip torque| (Nm) and exo torque RMS (Nm)."""
+    from olive_bench.sim.physiology import BASAL_W_PER_KG
+
+    r = rollout(t["user"], t["terrain"], t["controller"], t["seconds"], t["seed"], t["seconds"] - t["window_s"])
+    s = r.series
+    return {
+        **_counts(r),
+        "mass_kg": r.mass_kg,
+        "net_metabolic_w_per_kg": float(np.mean(s["metabolic"])) - BASAL_W_PER_KG,
+        "emg_mvc": float(np.mean(s["emg"])),
+        "hip_torque_abs_nm": float(np.mean(np.abs(s["hip_torque"]))),
+        "exo_torque_rms_nm": rms(s["exo_torque"]),
+    }
+
+
+def task_fatigue(t: dict[str, Any]) -> dict[str, Any]:
+    """Zero torque for ``seconds``; mean EMG (MVC), mean |hip torque| (Nm) and net metabolic rate (W/kg)
+    in the first and the last ``window_s``."""
+    from olive_bench.sim.physiology import BASAL_W_PER_KG
+
+    r = rollout(t["user"], t["terrain"], {"kind": "zero"}, t["seconds"], t["seed"], 0.0)
+    s = r.series
+    w = steps_for(t["window_s"])
+    windows = {"first": slice(0, w), "last": slice(len(s["emg"]) - w, None)}
+    out: dict[str, Any] = {**_counts(r), "fatigue_end": r.fatigue_end}
+    for label, sl in windows.items():
+        out[label] = {"emg_mvc": float(np.mean(s["emg"][sl])),
+                      "hip_torque_abs_nm": float(np.mean(np.abs(s["hip_torque"][sl]))),
+                      "net_metabolic_w_per_kg": float(np.mean(s["metabolic"][sl])) - BASAL_W_PER_KG}
+    return out
+
+
+TASK_KINDS: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {
+    "gait": task_gait, "robust": task_robust, "controlled": task_controlled, "fatigue": task_fatigue,
+}
+
+
+def run_task(task: dict[str, Any]) -> dict[str, Any]:
+    """Worker entry point: run one task; an exception becomes an ``error`` entry, never a crash."""
+    t0 = time.perf_counter()
+    try:
+        result = {"ok": True, **TASK_KINDS[task["kind"]](task)}
+    except Exception as exc:  # noqa: BLE001 - reported, not swallowed
+        result = {"ok": False, "error": error_summary(exc), "traceback": traceback.format_exc()}
+    result["wall_s"] = time.perf_counter() - t0
+    return result
+
+
+def error_summary(exc: BaseException) -> str:
+    """The exception and the last two frames of its traceback, on one line."""
+    frames = traceback.extract_tb(exc.__traceback__)[-2:]
+    where = " <- ".join(f"{Path(f.filename).name}:{f.lineno} {f.name}" for f in reversed(frames))
+    return f"{type(exc).__name__}: {exc} (at {where})" if where else f"{type(exc).__name__}: {exc}"
+
+
+# ---------------------------------------------------------------------------- task plan
+def plan_tasks(args: argparse.Namespace, robust_users: tuple[str, ...], terrains: tuple[str, ...]
+               ) -> list[dict[str, Any]]:
+    """Every task that does not depend on another task's result, longest first within each section."""
+    seed = args.seed
+    tasks: list[dict[str, Any]] = []
+    for terrain in terrains:
+        tasks.append({"key": f"gait/{REFERENCE_USER}/{terrain}", "kind": "gait", "user": REFERENCE_USER,
+                      "terrain": terrain, "seed": task_seed(seed, f"gait/{terrain}")})
+    tasks.append({"key": "fatigue/P1/flat", "kind": "fatigue", "user": REFERENCE_USER, "terrain": "flat",
+                  "seconds": FATIGUE_SESSION_FACTOR * args.minutes * 60.0, "window_s": FATIGUE_WINDOW_S,
+                  "seed": task_seed(seed, "fatigue")})
+    grid = sweep_grid()
+    for terrain, users in (("flat", SWEEP_USERS), ("stairs", (REFERENCE_USER,))):
+        for user in users:
+            user_seed = task_seed(seed, f"sweep/{terrain}/{user}")
+            profiles = [("zero", {"kind": "zero"})] + [(p["name"], {"kind": "timing", **p}) for p in grid]
+            for name, spec in profiles:
+                tasks.append({"key": f"sweep/{terrain}/{user}/{name}", "kind": "controlled", "user": user,
+                              "terrain": terrain, "controller": spec, "profile": name, "seconds": SWEEP_RUN_S,
+                              "window_s": SWEEP_WINDOW_S, "seed": user_seed})
+    for user in robust_users:
+        for terrain in terrains:
+            for cond in CONDITIONS:
+                key = f"robust/{user}/{terrain}/{cond}"
+                tasks.append({"key": key, "kind": "robust", "user": user, "terrain": terrain, "condition": cond,
+                              "seconds": args.minutes * 60.0, "seed": task_seed(seed, key)})
+    return tasks
+
+
+def assist_gain(gait_flat: dict[str, Any]) -> tuple[np.ndarray, float]:
+    """The unassisted hip-moment profile (2, 50) in Nm and the gain k that makes its peak 0.2 Nm/kg."""
+    bio = np.asarray(gait_flat["hip_moment_nm"], dtype=float)
+    if bio.shape != (2, N_BINS) or not np.isfinite(bio).all():
+        raise ValueError("the unassisted hip-moment profile has empty phase bins; cannot build the assistance")
+    return bio, ASSIST_PEAK_NM_PER_KG * gait_flat["mass_kg"] / float(np.abs(bio).max())
+
+
+def assist_tasks(gait_flat: dict[str, Any], seed: int) -> list[dict[str, Any]]:
+    """Section 3's three runs, built from the unassisted flat profile: zero, profile and negated profile."""
+    bio, k = assist_gain(gait_flat)
+    specs = {"zero": {"kind": "zero"}, "profile": {"kind": "table", "table_nm": (k * bio).tolist()},
+             "negated": {"kind": "table", "table_nm": (-k * bio).tolist()}}
+    run_seed = task_seed(seed, "assist")
+    return [{"key": f"assist/P1/flat/{name}", "kind": "controlled", "user": REFERENCE_USER, "terrain": "flat",
+             "controller": spec, "condition": name, "gain": k, "seconds": ASSIST_RUN_S,
+             "window_s": ASSIST_WINDOW_S, "seed": run_seed} for name, spec in specs.items()]
+
+
+def progress_text(task: dict[str, Any], res: dict[str, Any]) -> str:
+    """One line about a finished task."""
+    if not res.get("ok"):
+        return f"ERROR {res.get('error', 'no result')}"
+    base = f"{res['sim_s']:.0f} s sim in {res['wall_s']:.1f} s wall; falls {res['falls']}, NaN {res['nans']}, " \
+           f"warnings {res['warnings']}"
+    if task["kind"] == "gait":
+        return f"{base}; speed {res['speed_mps']:.2f} m/s"
+    if task["kind"] == "controlled":
+        return f"{base}; net metabolic {res['net_metabolic_w_per_kg']:.3f} W/kg"
+    return base
+
+
+def run_all(tasks: list[dict[str, Any]], workers: int, seed: int) -> dict[str, dict[str, Any]]:
+    """Run every task in a spawned process pool, adding section 3's tasks once the flat gait is known.
+
+    Returns ``{key: result}``; a task that raised, or whose worker died, has ``ok`` False and an ``error``.
+    """
+    results: dict[str, dict[str, Any]] = {}
+    by_key = {t["key"]: t for t in tasks}
+    total = len(tasks) + 3
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        pending: dict[Future[dict[str, Any]], dict[str, Any]] = {pool.submit(run_task, t): t for t in tasks}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                task = pending.pop(fut)
+                try:
+                    res = fut.result()
+                except Exception as exc:  # noqa: BLE001 - a worker that died
+                    res = {"ok": False, "error": error_summary(exc), "wall_s": math.nan}
+                results[task["key"]] = res
+                print(f"[{len(results):3d}/{total}] {task['key']:<34} {progress_text(task, res)}", flush=True)
+                if task["key"] == f"gait/{REFERENCE_USER}/flat":
+                    follow = []
+                    try:
+                        follow = assist_tasks(res, seed) if res.get("ok") else []
+                    except Exception as exc:  # noqa: BLE001
+                        print(f"      cannot build section 3's runs: {error_summary(exc)}", flush=True)
+                    for name in ("zero", "profile", "negated"):
+                        key = f"assist/P1/flat/{name}"
+                        if not follow:
+                            results[key] = {"ok": False, "error": "no unassisted flat profile", "wall_s": 0.0}
+                    for t in follow:
+                        by_key[t["key"]] = t
+                        pending[pool.submit(run_task, t)] = t
+    return results
+
+
+# ---------------------------------------------------------------------------- checks and analysis
+@dataclasses.dataclass
+class Check:
+    """One figure against its bound. ``passed`` is None where the figure could not be measured."""
+
+    section: str
+    name: str
+    value: str
+    bound: str
+    passed: bool | None
+
+    @property
+    def status(self) -> str:
+        return "ERROR" if self.passed is None else ("PASS" if self.passed else "FAIL")
+
+
+class MissingResult(RuntimeError):
+    """A task a figure needs failed or did not run."""
+
+
+def need(results: dict[str, dict[str, Any]], key: str) -> dict[str, Any]:
+    res = results.get(key)
+    if res is None or not res.get("ok"):
+        raise MissingResult(f"{key}: {res.get('error') if res else 'did not run'}")
+    return res
+
+
+def in_band(x: float, lo: float, hi: float, tol: float = 0.0) -> bool:
+    return lo - tol <= x <= hi + tol
+
+
+def phase_in_band(ph: float, lo: float, hi: float, tol: float) -> bool:
+    """Whether a phase lies in [lo - tol, hi + tol] around the cycle (wraps through 0)."""
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo) + tol
+    d = abs((ph - centre + 0.5) % 1.0 - 0.5)
+    return d <= half + 1e-9
+
+
+def peak(profile: list[float], largest: bool) -> tuple[float, float]:
+    """(value, phase at the bin centre) of a profile's maximum (``largest``) or minimum."""
+    p = np.asarray(profile, dtype=float)
+    i = int(np.nanargmax(p) if largest else np.nanargmin(p))
+    return float(p[i]), (i + 0.5) / len(p)
+
+
+def section_gait(results: dict[str, dict[str, Any]], terrains: tuple[str, ...]) -> tuple[dict[str, Any], list[Check]]:
+    """Section 1's figures and checks from the unassisted gait runs."""
+    g = need(results, f"gait/{REFERENCE_USER}/flat")
+    fig: dict[str, Any] = {"speed_mps": g["speed_mps"], "falls": g["falls"]}
+    checks: list[Check] = []
+    ext, ext_ph = peak(g["hip_angle_deg"]["mean"], largest=False)
+    flx, flx_ph = peak(g["hip_angle_deg"]["mean"], largest=True)
+    fig.update(hip_extension_deg=ext, hip_extension_phase=ext_ph, hip_flexion_deg=flx, hip_flexion_phase=flx_ph)
+    for label, value, band in (("hip peak extension", ext, HIP_EXTENSION_DEG), ("hip peak flexion", flx, HIP_FLEXION_DEG)):
+        checks.append(Check("1", f"{label} (deg)", f"{value:+.1f} deg",
+                            f"{band[0]:+.0f} to {band[1]:+.0f} deg +/- {ANGLE_TOLERANCE_DEG:.0f}",
+                            in_band(value, *band, ANGLE_TOLERANCE_DEG)))
+    for label, ph, band in (("hip peak extension timing", ext_ph, HIP_EXTENSION_PHASE),
+                            ("hip peak flexion timing", flx_ph, HIP_FLEXION_PHASE)):
+        checks.append(Check("1", label, f"{100 * ph:.0f} %",
+                            f"{100 * band[0]:.0f}-{100 * band[1]:.0f} % +/- {100 * PHASE_TOLERANCE:.0f}",
+                            phase_in_band(ph, *band, PHASE_TOLERANCE)))
+    m_ext, m_ext_ph = peak(g["hip_moment_nm_per_kg"], largest=False)
+    m_flx, m_flx_ph = peak(g["hip_moment_nm_per_kg"], largest=True)
+    fig.update(extensor_peak_nm_per_kg=m_ext, extensor_peak_phase=m_ext_ph,
+               flexor_peak_nm_per_kg=m_flx, flexor_peak_phase=m_flx_ph)
+    lo, hi = MOMENT_PEAK_NM_PER_KG
+    checks.append(Check("1", "hip extensor moment peak |min|", f"{m_ext:+.2f} Nm/kg @ {100 * m_ext_ph:.0f} %",
+                        f"{lo}-{hi} Nm/kg", in_band(abs(m_ext), lo, hi)))
+    checks.append(Check("1", "hip flexor moment peak max", f"{m_flx:+.2f} Nm/kg @ {100 * m_flx_ph:.0f} %",
+                        f"{lo}-{hi} Nm/kg", in_band(abs(m_flx), lo, hi)))
+    fig["hip_torque_rms_nm_per_kg"] = g["hip_torque_rms_nm_per_kg"]
+    checks.append(Check("1", "human hip torque RMS", f"{g['hip_torque_rms_nm_per_kg']:.3f} Nm/kg",
+                        f"< {HIP_TORQUE_RMS_MAX_NM_PER_KG} Nm/kg",
+                        g["hip_torque_rms_nm_per_kg"] < HIP_TORQUE_RMS_MAX_NM_PER_KG))
+    fig["guide"] = {}
+    for terrain in terrains:
+        name = f"guide vertical RMS, {terrain}"
+        try:
+            gt = need(results, f"gait/{REFERENCE_USER}/{terrain}")
+        except MissingResult as exc:
+            fig["guide"][terrain] = {"error": str(exc)}
+            if terrain in GUIDE_BOUNDED_TERRAINS:
+                checks.append(Check("1", name, "not measured", f"< {100 * GUIDE_VERTICAL_MAX_FRACTION:.0f} % BW", None))
+            continue
+        frac = gt["guide_vertical_rms_bw"]
+        fig["guide"][terrain] = {"vertical_rms_bw": frac, "vertical_rms_n": gt["guide_rms_n"][1],
+                                 "forward_rms_n": gt["guide_rms_n"][0], "pitch_rms_nm": gt["guide_pitch_rms_nm"],
+                                 "mean_power_w": gt["guide_mean_power_w"], "falls": gt["falls"],
+                                 "bounded": terrain in GUIDE_BOUNDED_TERRAINS}
+        if terrain in GUIDE_BOUNDED_TERRAINS:
+            checks.append(Check("1", name, f"{100 * frac:.1f} % BW ({gt['guide_rms_n'][1]:.1f} N)",
+                                f"< {100 * GUIDE_VERTICAL_MAX_FRACTION:.0f} % BW", frac < GUIDE_VERTICAL_MAX_FRACTION))
+    return fig, checks
+
+
+def print_gait(results: dict[str, dict[str, Any]], fig: dict[str, Any], terrains: tuple[str, ...]) -> None:
+    g = results[f"gait/{REFERENCE_USER}/flat"]
+    print(f"  P1 unassisted on flat, {SETTLE_S:.0f} s settling then {GAIT_RECORD_S:.0f} s recorded "
+          f"(mass {g['mass_kg']:.1f} kg, body weight {g['body_weight_n']:.0f} N, falls {g['falls']})")
+    print(f"  mean speed from CoM x: {fig['speed_mps']:.3f} m/s (nominal {NOMINAL_SPEED_MPS} m/s)")
+    for side in ("left", "right", "mean"):
+        prof = g["hip_angle_deg"][side]
+        (lo, lo_ph), (hi, hi_ph) = peak(prof, False), peak(prof, True)
+        print(f"  hip angle {side:<5}: min {lo:+6.1f} deg @ {100 * lo_ph:3.0f} %, max {hi:+6.1f} deg @ {100 * hi_ph:3.0f} %")
+    print(f"  hip moment (mean of sides): extensor peak {fig['extensor_peak_nm_per_kg']:+.3f} Nm/kg @ "
+          f"{100 * fig['extensor_peak_phase']:.0f} %, flexor peak {fig['flexor_peak_nm_per_kg']:+.3f} Nm/kg @ "
+          f"{100 * fig['flexor_peak_phase']:.0f} % (DOMAIN.md: extensor 2-12 %, flexor 50-56 %)")
+    print(f"  human hip torque RMS: {fig['hip_torque_rms_nm_per_kg']:.3f} Nm/kg; "
+          f"net metabolic rate {g['net_metabolic_w_per_kg']:.3f} W/kg")
+    print(f"  {'terrain':<8} {'vert RMS %BW':>12} {'vert RMS N':>10} {'fwd RMS N':>9} {'pitch RMS Nm':>12} "
+          f"{'power W':>8} {'falls':>5}  bound")
+    for terrain in terrains:
+        row = fig["guide"].get(terrain, {})
+        if "error" in row or not row:
+            print(f"  {terrain:<8} ERROR {row.get('error', 'not run')}")
+            continue
+        bound = f"< {100 * GUIDE_VERTICAL_MAX_FRACTION:.0f} %" if row["bounded"] else "reported, no bound"
+        print(f"  {terrain:<8} {100 * row['vertical_rms_bw']:12.2f} {row['vertical_rms_n']:10.1f} "
+              f"{row['forward_rms_n']:9.1f} {row['pitch_rms_nm']:12.2f} {row['mean_power_w']:8.2f} "
+              f"{row['falls']:5d}  {bound}")
+
+
+def section_robust(results: dict[str, dict[str, Any]], users: tuple[str, ...], terrains: tuple[str, ...]
+                   ) -> tuple[dict[str, Any], list[Check]]:
+    """Section 2's table (user -> terrain -> condition -> counts) and its single check."""
+    table: dict[str, Any] = {}
+    totals = {"falls": 0, "nans": 0, "warnings": 0, "errors": 0, "sim_s": 0.0}
+    for user in users:
+        for terrain in terrains:
+            for cond in CONDITIONS:
+                res = results.get(f"robust/{user}/{terrain}/{cond}")
+                cell: dict[str, Any]
+                if res is None or not res.get("ok"):
+                    cell = {"error": res.get("error") if res else "did not run"}
+                    totals["errors"] += 1
+                else:
+                    cell = {k: res[k] for k in ("falls", "nans", "warnings", "warning_kinds", "sessions", "sim_s",
+                                                "safety")}
+                    for k in ("falls", "nans", "warnings", "sim_s"):
+                        totals[k] += res[k]
+                table.setdefault(user, {}).setdefault(terrain, {})[cond] = cell
+    bad = totals["falls"] + totals["nans"] + totals["warnings"]
+    value = f"{totals['falls']} falls, {totals['nans']} NaN, {totals['warnings']} warnings"
+    if totals["errors"]:
+        value += f", {totals['errors']} tasks errored"
+    passed = None if totals["errors"] else bad == 0
+    check = Check("2", "robustness: falls + NaN + warnings", value, "0", passed)
+    return {"table": table, "totals": totals}, [check]
+
+
+def print_robust(fig: dict[str, Any], users: tuple[str, ...], terrains: tuple[str, ...], minutes: float) -> None:
+    print(f"  {minutes:g} simulated min per cell; cell = falls/NaN/warnings, E = task error")
+    for cond in CONDITIONS:
+        print(f"  condition: {cond}")
+        print("    " + f"{'user':<12}" + "".join(f"{t:>10}" for t in terrains))
+        for user in users:
+            cells = []
+            for terrain in terrains:
+                c = fig["table"][user][terrain][cond]
+                cells.append("E" if "error" in c else f"{c['falls']}/{c['nans']}/{c['warnings']}")
+            print("    " + f"{user:<12}" + "".join(f"{c:>10}" for c in cells))
+    t = fig["totals"]
+    print(f"  total: {t['falls']} falls, {t['nans']} NaN, {t['warnings']} MuJoCo warnings over "
+          f"{t['sim_s'] / 60.0:.0f} simulated min; {t['errors']} tasks errored")
+    for user, by_t in fig["table"].items():
+        for terrain, by_c in by_t.items():
+            for cond, c in by_c.items():
+                if "error" in c:
+                    print(f"    error {user}/{terrain}/{cond}: {c['error']}")
+                elif c["warning_kinds"]:
+                    print(f"    warnings {user}/{terrain}/{cond}: {c['warning_kinds']}")
+
+
+def reduction_pct(c_ref: float, c: float) -> float:
+    """100 (C_ref - C) / C_ref (%), NaN when the reference is not positive."""
+    return 100.0 * (c_ref - c) / c_ref if c_ref > 0 else math.nan
+
+
+def section_assist(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], list[Check]]:
+    """Section 3: assistance with the user's own profile and with its negation against zero torque."""
+    runs = {name: need(results, f"assist/P1/flat/{name}") for name in ("zero", "profile", "negated")}
+    c0, e0 = runs["zero"]["net_metabolic_w_per_kg"], runs["zero"]["emg_mvc"]
+    gait = need(results, f"gait/{REFERENCE_USER}/flat")
+    _, k = assist_gain(gait)
+    fig: dict[str, Any] = {"gain": k, "peak_nm": ASSIST_PEAK_NM_PER_KG * gait["mass_kg"],
+                           "bio_hip_moment_nm": gait["hip_moment_nm"]}
+    for name, r in runs.items():
+        fig[name] = {"net_metabolic_w_per_kg": r["net_metabolic_w_per_kg"], "emg_mvc": r["emg_mvc"],
+                     "reduction_pct": reduction_pct(c0, r["net_metabolic_w_per_kg"]),
+                     "emg_change_pct": 100.0 * (r["emg_mvc"] - e0) / e0 if e0 > 0 else math.nan,
+                     "hip_torque_abs_nm": r["hip_torque_abs_nm"], "exo_torque_rms_nm": r["exo_torque_rms_nm"],
+                     "falls": r["falls"], "nans": r["nans"], "warnings": r["warnings"]}
+    red_a, red_n = fig["profile"]["reduction_pct"], fig["negated"]["reduction_pct"]
+    emg_ok = runs["profile"]["emg_mvc"] < e0 < runs["negated"]["emg_mvc"]
+    fig["emg_direction_matches"] = emg_ok
+    checks = [
+        Check("3", "assistance: metabolic reduction", f"profile {red_a:+.1f} %, negated {red_n:+.1f} %",
+              f"profile >= {ASSIST_MIN_REDUCTION_PCT:.0f} %, negated < 0 %",
+              bool(red_a >= ASSIST_MIN_REDUCTION_PCT and red_n < 0.0)),
+        Check("3", "assistance: EMG direction", f"profile {fig['profile']['emg_change_pct']:+.1f} %, negated "
+              f"{fig['negated']['emg_change_pct']:+.1f} %", "profile < zero < negated", bool(emg_ok)),
+    ]
+    return fig, checks
+
+
+def print_assist(fig: dict[str, Any]) -> None:
+    print(f"  P1 flat, {ASSIST_RUN_S:.0f} s per condition from the same seed; means over the last "
+          f"{ASSIST_WINDOW_S:.0f} s; profile = k * unassisted hip moment, k = {fig['gain']:.4f} "
+          f"(peak {ASSIST_PEAK_NM_PER_KG} Nm/kg = {fig['peak_nm']:.2f} Nm)")
+    print(f"  {'condition':<10} {'net met W/kg':>12} {'reduction %':>11} {'EMG MVC':>9} {'EMG chg %':>9} "
+          f"{'|hip tau| Nm':>12} {'exo RMS Nm':>10} {'falls':>5}")
+    for name in ("zero", "profile", "negated"):
+        r = fig[name]
+        print(f"  {name:<10} {r['net_metabolic_w_per_kg']:12.4f} {r['reduction_pct']:11.2f} {r['emg_mvc']:9.4f} "
+              f"{r['emg_change_pct']:9.2f} {r['hip_torque_abs_nm']:12.2f} {r['exo_torque_rms_nm']:10.2f} "
+              f"{r['falls']:5d}")
+    print(f"  EMG direction matches (lower with assistance, higher with the negated profile): "
+          f"{'yes' if fig['emg_direction_matches'] else 'no'}")
+
+
+def sweep_table(results: dict[str, dict[str, Any]], terrain: str, users: tuple[str, ...]
+                ) -> dict[str, dict[str, float]]:
+    """{profile name: {user: % net metabolic reduction against zero torque}}; NaN where a run failed."""
+    table: dict[str, dict[str, float]] = {}
+    for p in sweep_grid():
+        table[p["name"]] = {}
+        for user in users:
+            zero = results.get(f"sweep/{terrain}/{user}/zero", {})
+            run = results.get(f"sweep/{terrain}/{user}/{p['name']}", {})
+            ok = zero.get("ok") and run.get("ok")
+            table[p["name"]][user] = (reduction_pct(zero["net_metabolic_w_per_kg"], run["net_metabolic_w_per_kg"])
+                                      if ok else math.nan)
+    return table
+
+
+def best_profiles(table: dict[str, dict[str, float]], users: tuple[str, ...]) -> dict[str, tuple[str, float]]:
+    """Each user's best profile and its reduction (%)."""
+    best = {}
+    for user in users:
+        name = max(table, key=lambda p: -math.inf if math.isnan(table[p][user]) else table[p][user])
+        best[user] = (name, table[name][user])
+    return best
+
+
+def section_sweep(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], list[Check]]:
+    """Section 4: the personalisation sweep on P1-P6, flat."""
+    for user in SWEEP_USERS:
+        need(results, f"sweep/flat/{user}/zero")
+    table = sweep_table(results, "flat", SWEEP_USERS)
+    failed = [f"{p}/{u}" for p, row in table.items() for u, v in row.items() if math.isnan(v)]
+    if failed:
+        raise MissingResult(f"{len(failed)} sweep runs failed, e.g. {failed[:3]}")
+    best = best_profiles(table, SWEEP_USERS)
+    shortfall = {p: max(best[u][1] - row[u] for u in SWEEP_USERS) for p, row in table.items()}
+    universal = min(shortfall, key=shortfall.get)
+    fig = {"grid": sweep_grid(), "reduction_pct": table, "best": {u: {"profile": b[0], "reduction_pct": b[1]}
+                                                                   for u, b in best.items()},
+           "largest_shortfall_pp": shortfall, "most_universal": universal,
+           "falls": {u: sum(results[f"sweep/flat/{u}/{p}"]["falls"] for p in table) for u in SWEEP_USERS}}
+    check = Check("4", "personalisation: best single profile's shortfall",
+                  f"{shortfall[universal]:.2f} pp ({universal})", f"> {PERSONALISATION_MARGIN_PP:.0f} pp",
+                  shortfall[universal] > PERSONALISATION_MARGIN_PP)
+    return fig, [check]
+
+
+def print_sweep(fig: dict[str, Any]) -> None:
+    users = SWEEP_USERS
+    print(f"  flat, {SWEEP_RUN_S:.0f} s per run, net metabolic reduction (%) over the last {SWEEP_WINDOW_S:.0f} s "
+          f"against zero torque, same user and seed; profile = family, peak Nm/kg, onset-peak-end %")
+    print("  " + f"{'profile':<20}" + "".join(f"{u:>7}" for u in users) + f"{'max shortfall pp':>18}")
+    for name, row in fig["reduction_pct"].items():
+        print("  " + f"{name:<20}" + "".join(f"{row[u]:7.2f}" for u in users)
+              + f"{fig['largest_shortfall_pp'][name]:18.2f}")
+    print("  best: " + ", ".join(f"{u} {b['profile']} ({b['reduction_pct']:+.2f} %)" for u, b in fig["best"].items()))
+    print(f"  closest to universal: {fig['most_universal']} (largest shortfall "
+          f"{fig['largest_shortfall_pp'][fig['most_universal']]:.2f} pp); falls per user over the sweep: "
+          + ", ".join(f"{u} {n}" for u, n in fig["falls"].items()))
+
+
+def section_fatigue(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], list[Check]]:
+    """Section 5a: EMG and hip torque early and late in a long zero-torque session."""
+    r = need(results, "fatigue/P1/flat")
+    first, last = r["first"], r["last"]
+    fig = {"session_s": r["sim_s"], "first": first, "last": last, "fatigue_end": r["fatigue_end"],
+           "falls": r["falls"], "emg_change_pct": 100.0 * (last["emg_mvc"] - first["emg_mvc"]) / first["emg_mvc"],
+           "hip_torque_change_pct": 100.0 * (last["hip_torque_abs_nm"] - first["hip_torque_abs_nm"])
+           / first["hip_torque_abs_nm"]}
+    check = Check("5a", "fatigue raises EMG", f"{first['emg_mvc']:.4f} -> {last['emg_mvc']:.4f} MVC "
+                  f"({fig['emg_change_pct']:+.1f} %)", "last 60 s > first 60 s", last["emg_mvc"] > first["emg_mvc"])
+    return fig, [check]
+
+
+def print_fatigue(fig: dict[str, Any]) -> None:
+    f, l_ = fig["first"], fig["last"]
+    print(f"  P1 flat, zero torque, {fig['session_s'] / 60.0:.1f} simulated min (falls {fig['falls']}); "
+          f"fatigue at the end {fig['fatigue_end'][0]:.4f} / {fig['fatigue_end'][1]:.4f} (left / right)")
+    print(f"  {'window':<12} {'EMG MVC':>9} {'|hip tau| Nm':>12} {'net met W/kg':>12}")
+    for label, w in (("first 60 s", f), ("last 60 s", l_)):
+        print(f"  {label:<12} {w['emg_mvc']:9.4f} {w['hip_torque_abs_nm']:12.2f} {w['net_metabolic_w_per_kg']:12.4f}")
+    print(f"  EMG {fig['emg_change_pct']:+.2f} %, |hip torque| {fig['hip_torque_change_pct']:+.2f} %")
+
+
+def section_stairs(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], list[Check]]:
+    """Section 5b: P1's best profile on stairs against its best on flat."""
+    need(results, f"sweep/stairs/{REFERENCE_USER}/zero")
+    need(results, f"sweep/flat/{REFERENCE_USER}/zero")
+    stairs = sweep_table(results, "stairs", (REFERENCE_USER,))
+    flat = sweep_table(results, "flat", (REFERENCE_USER,))
+    if any(math.isnan(row[REFERENCE_USER]) for tab in (stairs, flat) for row in tab.values()):
+        raise MissingResult("some P1 sweep runs on flat or stairs failed")
+    b_st = best_profiles(stairs, (REFERENCE_USER,))[REFERENCE_USER]
+    b_fl = best_profiles(flat, (REFERENCE_USER,))[REFERENCE_USER]
+    fig = {"reduction_pct": {p: row[REFERENCE_USER] for p, row in stairs.items()},
+           "best_stairs": {"profile": b_st[0], "reduction_pct": b_st[1]},
+           "best_flat": {"profile": b_fl[0], "reduction_pct": b_fl[1]},
+           "flat_best_on_stairs_pct": stairs[b_fl[0]][REFERENCE_USER],
+           "falls": sum(results[f"sweep/stairs/{REFERENCE_USER}/{p}"]["falls"] for p in stairs)}
+    check = Check("5b", "terrain changes P1's best profile", f"flat {b_fl[0]}, stairs {b_st[0]}", "different",
+                  b_st[0] != b_fl[0])
+    return fig, [check]
+
+
+def print_stairs(fig: dict[str, Any]) -> None:
+    print(f"  P1 stairs, same grid and timing as section 4 (falls over the sweep {fig['falls']})")
+    items = list(fig["reduction_pct"].items())
+    for i in range(0, len(items), 4):
+        print("  " + "   ".join(f"{n:<20}{v:+7.2f}" for n, v in items[i:i + 4]))
+    print(f"  best on stairs: {fig['best_stairs']['profile']} ({fig['best_stairs']['reduction_pct']:+.2f} %); "
+          f"best on flat: {fig['best_flat']['profile']} ({fig['best_flat']['reduction_pct']:+.2f} %), "
+          f"which gives {fig['flat_best_on_stairs_pct']:+.2f} % on stairs")
+
+
+# ---------------------------------------------------------------------------- output
+def versions() -> dict[str, str]:
+    import gymnasium
+
+    import olive_bench
+
+    return {"python": sys.version.split()[0], "numpy": np.__version__, "mujoco": mujoco.__version__,
+            "gymnasium": gymnasium.__version__, "olive_bench": getattr(olive_bench, "__version__", "unknown"),
+            "platform": platform.platform(), "cpus": str(os.cpu_count())}
+
+
+def to_jsonable(x: Any) -> Any:
+    """Numpy scalars and arrays to Python; NaN and infinities to None (strict JSON)."""
+    if isinstance(x, dict):
+        return {str(k): to_jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [to_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return to_jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def write_json(path: Path, payload: dict[str, Any]) -> None:
+    """Write atomically (temporary file, then rename), creating the folder."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(to_jsonable(payload), indent=1, allow_nan=False) + "\n")
+    tmp.replace(path)
+
+
+def header(title: str) -> None:
+    print(f"\n=== {title} " + "=" * max(0, 96 - len(title)), flush=True)
+
+
+def report(name: str, title: str, analyse: Callable[[], tuple[dict[str, Any], list[Check]]],
+           show: Callable[[dict[str, Any]], None], figures: dict[str, Any], checks: list[Check],
+           fallback: list[Check]) -> dict[str, Any] | None:
+    """Analyse and print one section; a missing run or an analysis error becomes ERROR checks, not a crash."""
+    header(title)
+    try:
+        fig, new = analyse()
+        show(fig)
+    except Exception as exc:  # noqa: BLE001 - reported, the other sections still run
+        print(f"  ERROR {error_summary(exc)}")
+        figures[name] = {"error": error_summary(exc)}
+        checks.extend(dataclasses.replace(c, value="not measured") for c in fallback)
+        return None
+    figures[name] = fig
+    checks.extend(new)
+    for c in new:
+        print(f"  {c.status:<5} {c.name}: {c.value} (bound {c.bound})")
+    return fig
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--minutes", type=float, default=None,
+                        help=f"simulated minutes per robustness task (default {DEFAULT_MINUTES:g}, "
+                             f"{QUICK_MINUTES:g} with --quick); the fatigue session lasts twice as long")
+    parser.add_argument("--quick", action="store_true",
+                        help=f"smoke run: {QUICK_MINUTES * 60:.0f} s robustness tasks, users {', '.join(QUICK_USERS)} only")
+    parser.add_argument("--json", type=Path, default=DEFAULT_JSON, help="where to write the figures "
+                        f"(default {DEFAULT_JSON.relative_to(REPO_ROOT)})")
+    parser.add_argument("--seed", type=int, default=0, help="base seed of every run (default 0)")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    args = parser.parse_args(argv)
+    if args.minutes is None:
+        args.minutes = QUICK_MINUTES if args.quick else DEFAULT_MINUTES
+    if not args.minutes * 60.0 * FATIGUE_SESSION_FACTOR >= 2 * FATIGUE_WINDOW_S:
+        parser.error(f"--minutes must be at least {FATIGUE_WINDOW_S / 60.0:g} so that the fatigue session holds "
+                     f"two {FATIGUE_WINDOW_S:.0f} s windows; got {args.minutes}")
+    if args.workers < 1:
+        parser.error(f"--workers must be at least 1; got {args.workers}")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    from olive_bench.specs import terrain_names, user_names
+
+    args = parse_args(argv)
+    t_start = time.perf_counter()
+    command = shlex.join([sys.executable, *(sys.argv if argv is None else [sys.argv[0], *argv])])
+    vers = versions()
+    print(f"command: {command}")
+    print("versions: " + ", ".join(f"{k} {v}" for k, v in vers.items()))
+    terrains = tuple(terrain_names())
+    robust_users = QUICK_USERS if args.quick else tuple(user_names())
+    tasks = plan_tasks(args, robust_users, terrains)
+    print(f"{len(tasks) + 3} tasks on {args.workers} spawned workers; robustness {args.minutes:g} simulated min "
+          f"per task for {', '.join(robust_users)}; fatigue session {FATIGUE_SESSION_FACTOR * args.minutes:g} min",
+          flush=True)
+    results = run_all(tasks, args.workers, args.seed)
+
+    figures: dict[str, Any] = {}
+    checks: list[Check] = []
+    gait_fallback = [Check("1", n, "", b, None) for n, b in (
+        ("hip peak extension (deg)", "band"), ("hip peak flexion (deg)", "band"),
+        ("hip moment peaks", "0.5-1.2 Nm/kg"), ("human hip torque RMS", "< 0.6 Nm/kg"))]
+    report("1_gait", "1. Unassisted gait (P1)", lambda: section_gait(results, terrains),
+           lambda f: print_gait(results, f, terrains), figures, checks, gait_fallback)
+    report("2_robustness", "2. Robustness", lambda: section_robust(results, robust_users, terrains),
+           lambda f: print_robust(f, robust_users, terrains, args.minutes), figures, checks,
+           [Check("2", "robustness: falls + NaN + warnings", "", "0", None)])
+    report("3_assistance", "3. Assistance signal (P1, flat)", lambda: section_assist(results),
+           print_assist, figures, checks,
+           [Check("3", "assistance: metabolic reduction", "", ">= 8 %, negated < 0", None),
+            Check("3", "assistance: EMG direction", "", "profile < zero < negated", None)])
+    report("4_personalisation", "4. Personalisation sweep (P1-P6, flat)", lambda: section_sweep(results),
+           print_sweep, figures, checks,
+           [Check("4", "personalisation: best single profile's shortfall", "", "> 2 pp", None)])
+    report("5a_fatigue", "5a. Fatigue (P1, flat, zero torque)", lambda: section_fatigue(results), print_fatigue,
+           figures, checks, [Check("5a", "fatigue raises EMG", "", "last 60 s > first 60 s", None)])
+    report("5b_stairs", "5b. Terrain-dependent best profile (P1, stairs)",
+           lambda: section_stairs(results), print_stairs, figures, checks,
+           [Check("5b", "terrain changes P1's best profile", "", "different", None)])
+
+    wall = time.perf_counter() - t_start
+    errors = {k: r["error"] for k, r in results.items() if not r.get("ok")}
+    header("Summary")
+    for k, e in errors.items():
+        print(f"  task error {k}: {e}")
+    for c in checks:
+        print(f"  {c.status:<5} [{c.section}] {c.name}: {c.value} (bound {c.bound})")
+    n_pass = sum(c.passed is True for c in checks)
+    print(f"  {n_pass}/{len(checks)} PASS, {sum(c.passed is False for c in checks)} FAIL, "
+          f"{sum(c.passed is None for c in checks)} ERROR; {len(errors)} task errors; wall time {wall:.0f} s")
+    payload = {
+        "command": command, "versions": vers, "arguments": {k: str(v) for k, v in vars(args).items()},
+        "wall_s": wall, "checks": [dataclasses.asdict(c) | {"status": c.status} for c in checks],
+        "figures": figures, "task_errors": errors,
+        "tasks": {k: {kk: vv for kk, vv in r.items() if kk not in ("hip_angle_deg", "hip_moment_nm")}
+                  for k, r in results.items()},
+    }
+    try:
+        write_json(args.json, payload)
+        print(f"  figures written to {args.json}")
+    except OSError as exc:
+        print(f"  could not write {args.json}: {exc}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
