@@ -1,4 +1,3 @@
-#!/usr/bin/env python
 """Validation envelope of the simulated user: gait, robustness, assistance signal, personalisation.
 
 Every figure printed here comes from a simulation run in this invocation; nothing is read from a
@@ -48,23 +47,24 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import argparse  # noqa: E402
-import dataclasses  # noqa: E402
-import json  # noqa: E402
-import math  # noqa: E402
-import multiprocessing  # noqa: E402
-import platform  # noqa: E402
-import shlex  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-import traceback  # noqa: E402
-import zlib  # noqa: E402
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Any, Callable  # noqa: E402
+import argparse
+import dataclasses
+import json
+import math
+import multiprocessing
+import platform
+import shlex
+import sys
+import time
+import traceback
+import zlib
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
 # ---------------------------------------------------------------------------- constants
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -125,7 +125,7 @@ def steps_for(seconds: float) -> int:
     """Number of 10 ms control steps in ``seconds`` of simulated time."""
     from olive_bench.sim.simulator import CONTROL_PERIOD_S
 
-    return int(round(seconds / CONTROL_PERIOD_S))
+    return round(seconds / CONTROL_PERIOD_S)
 
 
 def task_seed(base: int, key: str) -> int:
@@ -479,7 +479,8 @@ def task_controlled(t: dict[str, Any]) -> dict[str, Any]:
     EMG (MVC), mean |human hip torque| (Nm) and exo torque RMS (Nm)."""
     from olive_bench.sim.physiology import BASAL_W_PER_KG
 
-    r = rollout(t["user"], t["terrain"], t["controller"], t["seconds"], t["seed"], t["seconds"] - t["window_s"])
+    record_from = t["seconds"] - t["window_s"]
+    r = rollout(t["user"], t["terrain"], t["controller"], t["seconds"], t["seed"], record_from)
     s = r.series
     return {
         **_counts(r),
@@ -556,8 +557,9 @@ def plan_tasks(args: argparse.Namespace, robust_users: tuple[str, ...], terrains
         for terrain in terrains:
             for cond in CONDITIONS:
                 key = f"robust/{user}/{terrain}/{cond}"
-                tasks.append({"key": key, "kind": "robust", "user": user, "terrain": terrain, "condition": cond,
-                              "seconds": args.minutes * 60.0, "seed": task_seed(seed, key)})
+                tasks.append({"key": key, "kind": "robust", "user": user, "terrain": terrain,
+                              "condition": cond, "seconds": args.minutes * 60.0,
+                              "seed": task_seed(seed, key)})
     return tasks
 
 
@@ -565,7 +567,8 @@ def assist_gain(gait_flat: dict[str, Any]) -> tuple[np.ndarray, float]:
     """The unassisted hip-moment profile (2, 50) in Nm and the gain k that makes its peak 0.2 Nm/kg."""
     bio = np.asarray(gait_flat["hip_moment_nm"], dtype=float)
     if bio.shape != (2, N_BINS) or not np.isfinite(bio).all():
-        raise ValueError("the unassisted hip-moment profile has empty phase bins; cannot build the assistance")
+        raise ValueError(f"the unassisted hip-moment profile must be a finite (2, {N_BINS}) array (empty "
+                         f"phase bins?); got shape {bio.shape}")
     return bio, ASSIST_PEAK_NM_PER_KG * gait_flat["mass_kg"] / float(np.abs(bio).max())
 
 
@@ -584,8 +587,8 @@ def progress_text(task: dict[str, Any], res: dict[str, Any]) -> str:
     """One line about a finished task."""
     if not res.get("ok"):
         return f"ERROR {res.get('error', 'no result')}"
-    base = f"{res['sim_s']:.0f} s sim in {res['wall_s']:.1f} s wall; falls {res['falls']}, NaN {res['nans']}, " \
-           f"warnings {res['warnings']}"
+    base = (f"{res['sim_s']:.0f} s sim in {res['wall_s']:.1f} s wall; falls {res['falls']}, "
+            f"NaN {res['nans']}, warnings {res['warnings']}")
     if task["kind"] == "gait":
         return f"{base}; speed {res['speed_mps']:.2f} m/s"
     if task["kind"] == "controlled":
@@ -675,15 +678,18 @@ def peak(profile: list[float], largest: bool) -> tuple[float, float]:
     return float(p[i]), (i + 0.5) / len(p)
 
 
-def section_gait(results: dict[str, dict[str, Any]], terrains: tuple[str, ...]) -> tuple[dict[str, Any], list[Check]]:
+def section_gait(results: dict[str, dict[str, Any]], terrains: tuple[str, ...]
+                 ) -> tuple[dict[str, Any], list[Check]]:
     """Section 1's figures and checks from the unassisted gait runs."""
     g = need(results, f"gait/{REFERENCE_USER}/flat")
     fig: dict[str, Any] = {"speed_mps": g["speed_mps"], "falls": g["falls"]}
     checks: list[Check] = []
     ext, ext_ph = peak(g["hip_angle_deg"]["mean"], largest=False)
     flx, flx_ph = peak(g["hip_angle_deg"]["mean"], largest=True)
-    fig.update(hip_extension_deg=ext, hip_extension_phase=ext_ph, hip_flexion_deg=flx, hip_flexion_phase=flx_ph)
-    for label, value, band in (("hip peak extension", ext, HIP_EXTENSION_DEG), ("hip peak flexion", flx, HIP_FLEXION_DEG)):
+    fig.update(hip_extension_deg=ext, hip_extension_phase=ext_ph, hip_flexion_deg=flx,
+               hip_flexion_phase=flx_ph)
+    for label, value, band in (("hip peak extension", ext, HIP_EXTENSION_DEG),
+                               ("hip peak flexion", flx, HIP_FLEXION_DEG)):
         checks.append(Check("1", f"{label} (deg)", f"{value:+.1f} deg",
                             f"{band[0]:+.0f} to {band[1]:+.0f} deg +/- {ANGLE_TOLERANCE_DEG:.0f}",
                             in_band(value, *band, ANGLE_TOLERANCE_DEG)))
@@ -706,6 +712,7 @@ def section_gait(results: dict[str, dict[str, Any]], terrains: tuple[str, ...]) 
                         f"< {HIP_TORQUE_RMS_MAX_NM_PER_KG} Nm/kg",
                         g["hip_torque_rms_nm_per_kg"] < HIP_TORQUE_RMS_MAX_NM_PER_KG))
     fig["guide"] = {}
+    guide_bound = f"< {100 * GUIDE_VERTICAL_MAX_FRACTION:.0f} % BW"
     for terrain in terrains:
         name = f"guide vertical RMS, {terrain}"
         try:
@@ -713,16 +720,17 @@ def section_gait(results: dict[str, dict[str, Any]], terrains: tuple[str, ...]) 
         except MissingResult as exc:
             fig["guide"][terrain] = {"error": str(exc)}
             if terrain in GUIDE_BOUNDED_TERRAINS:
-                checks.append(Check("1", name, "not measured", f"< {100 * GUIDE_VERTICAL_MAX_FRACTION:.0f} % BW", None))
+                checks.append(Check("1", name, "not measured", guide_bound, None))
             continue
         frac = gt["guide_vertical_rms_bw"]
         fig["guide"][terrain] = {"vertical_rms_bw": frac, "vertical_rms_n": gt["guide_rms_n"][1],
-                                 "forward_rms_n": gt["guide_rms_n"][0], "pitch_rms_nm": gt["guide_pitch_rms_nm"],
+                                 "forward_rms_n": gt["guide_rms_n"][0],
+                                 "pitch_rms_nm": gt["guide_pitch_rms_nm"],
                                  "mean_power_w": gt["guide_mean_power_w"], "falls": gt["falls"],
                                  "bounded": terrain in GUIDE_BOUNDED_TERRAINS}
         if terrain in GUIDE_BOUNDED_TERRAINS:
             checks.append(Check("1", name, f"{100 * frac:.1f} % BW ({gt['guide_rms_n'][1]:.1f} N)",
-                                f"< {100 * GUIDE_VERTICAL_MAX_FRACTION:.0f} % BW", frac < GUIDE_VERTICAL_MAX_FRACTION))
+                                guide_bound, frac < GUIDE_VERTICAL_MAX_FRACTION))
     return fig, checks
 
 
@@ -734,10 +742,11 @@ def print_gait(results: dict[str, dict[str, Any]], fig: dict[str, Any], terrains
     for side in ("left", "right", "mean"):
         prof = g["hip_angle_deg"][side]
         (lo, lo_ph), (hi, hi_ph) = peak(prof, False), peak(prof, True)
-        print(f"  hip angle {side:<5}: min {lo:+6.1f} deg @ {100 * lo_ph:3.0f} %, max {hi:+6.1f} deg @ {100 * hi_ph:3.0f} %")
-    print(f"  hip moment (mean of sides): extensor peak {fig['extensor_peak_nm_per_kg']:+.3f} Nm/kg @ "
-          f"{100 * fig['extensor_peak_phase']:.0f} %, flexor peak {fig['flexor_peak_nm_per_kg']:+.3f} Nm/kg @ "
-          f"{100 * fig['flexor_peak_phase']:.0f} % (DOMAIN.md: extensor 2-12 %, flexor 50-56 %)")
+        print(f"  hip angle {side:<5}: min {lo:+6.1f} deg @ {100 * lo_ph:3.0f} %, "
+              f"max {hi:+6.1f} deg @ {100 * hi_ph:3.0f} %")
+    print(f"  hip moment (mean of sides): extensor peak {fig['extensor_peak_nm_per_kg']:+.3f} Nm/kg "
+          f"@ {100 * fig['extensor_peak_phase']:.0f} %, flexor peak {fig['flexor_peak_nm_per_kg']:+.3f} "
+          f"Nm/kg @ {100 * fig['flexor_peak_phase']:.0f} % (DOMAIN.md: extensor 2-12 %, flexor 50-56 %)")
     print(f"  human hip torque RMS: {fig['hip_torque_rms_nm_per_kg']:.3f} Nm/kg; "
           f"net metabolic rate {g['net_metabolic_w_per_kg']:.3f} W/kg")
     print(f"  {'terrain':<8} {'vert RMS %BW':>12} {'vert RMS N':>10} {'fwd RMS N':>9} {'pitch RMS Nm':>12} "
@@ -767,8 +776,8 @@ def section_robust(results: dict[str, dict[str, Any]], users: tuple[str, ...], t
                     cell = {"error": res.get("error") if res else "did not run"}
                     totals["errors"] += 1
                 else:
-                    cell = {k: res[k] for k in ("falls", "nans", "warnings", "warning_kinds", "sessions", "sim_s",
-                                                "safety")}
+                    cell = {k: res[k] for k in ("falls", "nans", "warnings", "warning_kinds", "sessions",
+                                                "sim_s", "safety")}
                     for k in ("falls", "nans", "warnings", "sim_s"):
                         totals[k] += res[k]
                 table.setdefault(user, {}).setdefault(terrain, {})[cond] = cell
@@ -781,7 +790,8 @@ def section_robust(results: dict[str, dict[str, Any]], users: tuple[str, ...], t
     return {"table": table, "totals": totals}, [check]
 
 
-def print_robust(fig: dict[str, Any], users: tuple[str, ...], terrains: tuple[str, ...], minutes: float) -> None:
+def print_robust(fig: dict[str, Any], users: tuple[str, ...], terrains: tuple[str, ...],
+                 minutes: float) -> None:
     print(f"  {minutes:g} simulated min per cell; cell = falls/NaN/warnings, E = task error")
     for cond in CONDITIONS:
         print(f"  condition: {cond}")
@@ -844,9 +854,9 @@ def print_assist(fig: dict[str, Any]) -> None:
           f"{'|hip tau| Nm':>12} {'exo RMS Nm':>10} {'falls':>5}")
     for name in ("zero", "profile", "negated"):
         r = fig[name]
-        print(f"  {name:<10} {r['net_metabolic_w_per_kg']:12.4f} {r['reduction_pct']:11.2f} {r['emg_mvc']:9.4f} "
-              f"{r['emg_change_pct']:9.2f} {r['hip_torque_abs_nm']:12.2f} {r['exo_torque_rms_nm']:10.2f} "
-              f"{r['falls']:5d}")
+        print(f"  {name:<10} {r['net_metabolic_w_per_kg']:12.4f} {r['reduction_pct']:11.2f} "
+              f"{r['emg_mvc']:9.4f} {r['emg_change_pct']:9.2f} {r['hip_torque_abs_nm']:12.2f} "
+              f"{r['exo_torque_rms_nm']:10.2f} {r['falls']:5d}")
     print(f"  EMG direction matches (lower with assistance, higher with the negated profile): "
           f"{'yes' if fig['emg_direction_matches'] else 'no'}")
 
@@ -861,8 +871,8 @@ def sweep_table(results: dict[str, dict[str, Any]], terrain: str, users: tuple[s
             zero = results.get(f"sweep/{terrain}/{user}/zero", {})
             run = results.get(f"sweep/{terrain}/{user}/{p['name']}", {})
             ok = zero.get("ok") and run.get("ok")
-            table[p["name"]][user] = (reduction_pct(zero["net_metabolic_w_per_kg"], run["net_metabolic_w_per_kg"])
-                                      if ok else math.nan)
+            table[p["name"]][user] = (reduction_pct(zero["net_metabolic_w_per_kg"],
+                                                    run["net_metabolic_w_per_kg"]) if ok else math.nan)
     return table
 
 
@@ -898,13 +908,15 @@ def section_sweep(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], l
 
 def print_sweep(fig: dict[str, Any]) -> None:
     users = SWEEP_USERS
-    print(f"  flat, {SWEEP_RUN_S:.0f} s per run, net metabolic reduction (%) over the last {SWEEP_WINDOW_S:.0f} s "
-          f"against zero torque, same user and seed; profile = family, peak Nm/kg, onset-peak-end %")
+    print(f"  flat, {SWEEP_RUN_S:.0f} s per run, net metabolic reduction (%) over the last "
+          f"{SWEEP_WINDOW_S:.0f} s against zero torque, same user and seed; "
+          f"profile = family, peak Nm/kg, onset-peak-end %")
     print("  " + f"{'profile':<20}" + "".join(f"{u:>7}" for u in users) + f"{'max shortfall pp':>18}")
     for name, row in fig["reduction_pct"].items():
         print("  " + f"{name:<20}" + "".join(f"{row[u]:7.2f}" for u in users)
               + f"{fig['largest_shortfall_pp'][name]:18.2f}")
-    print("  best: " + ", ".join(f"{u} {b['profile']} ({b['reduction_pct']:+.2f} %)" for u, b in fig["best"].items()))
+    print("  best: " + ", ".join(f"{u} {b['profile']} ({b['reduction_pct']:+.2f} %)"
+                                 for u, b in fig["best"].items()))
     print(f"  closest to universal: {fig['most_universal']} (largest shortfall "
           f"{fig['largest_shortfall_pp'][fig['most_universal']]:.2f} pp); falls per user over the sweep: "
           + ", ".join(f"{u} {n}" for u, n in fig["falls"].items()))
@@ -915,11 +927,13 @@ def section_fatigue(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any],
     r = need(results, "fatigue/P1/flat")
     first, last = r["first"], r["last"]
     fig = {"session_s": r["sim_s"], "first": first, "last": last, "fatigue_end": r["fatigue_end"],
-           "falls": r["falls"], "emg_change_pct": 100.0 * (last["emg_mvc"] - first["emg_mvc"]) / first["emg_mvc"],
+           "falls": r["falls"],
+           "emg_change_pct": 100.0 * (last["emg_mvc"] - first["emg_mvc"]) / first["emg_mvc"],
            "hip_torque_change_pct": 100.0 * (last["hip_torque_abs_nm"] - first["hip_torque_abs_nm"])
            / first["hip_torque_abs_nm"]}
     check = Check("5a", "fatigue raises EMG", f"{first['emg_mvc']:.4f} -> {last['emg_mvc']:.4f} MVC "
-                  f"({fig['emg_change_pct']:+.1f} %)", "last 60 s > first 60 s", last["emg_mvc"] > first["emg_mvc"])
+                  f"({fig['emg_change_pct']:+.1f} %)", "last 60 s > first 60 s",
+                  last["emg_mvc"] > first["emg_mvc"])
     return fig, [check]
 
 
@@ -929,7 +943,8 @@ def print_fatigue(fig: dict[str, Any]) -> None:
           f"fatigue at the end {fig['fatigue_end'][0]:.4f} / {fig['fatigue_end'][1]:.4f} (left / right)")
     print(f"  {'window':<12} {'EMG MVC':>9} {'|hip tau| Nm':>12} {'net met W/kg':>12}")
     for label, w in (("first 60 s", f), ("last 60 s", l_)):
-        print(f"  {label:<12} {w['emg_mvc']:9.4f} {w['hip_torque_abs_nm']:12.2f} {w['net_metabolic_w_per_kg']:12.4f}")
+        print(f"  {label:<12} {w['emg_mvc']:9.4f} {w['hip_torque_abs_nm']:12.2f} "
+              f"{w['net_metabolic_w_per_kg']:12.4f}")
     print(f"  EMG {fig['emg_change_pct']:+.2f} %, |hip torque| {fig['hip_torque_change_pct']:+.2f} %")
 
 
@@ -958,8 +973,9 @@ def print_stairs(fig: dict[str, Any]) -> None:
     items = list(fig["reduction_pct"].items())
     for i in range(0, len(items), 4):
         print("  " + "   ".join(f"{n:<20}{v:+7.2f}" for n, v in items[i:i + 4]))
-    print(f"  best on stairs: {fig['best_stairs']['profile']} ({fig['best_stairs']['reduction_pct']:+.2f} %); "
-          f"best on flat: {fig['best_flat']['profile']} ({fig['best_flat']['reduction_pct']:+.2f} %), "
+    st, fl = fig["best_stairs"], fig["best_flat"]
+    print(f"  best on stairs: {st['profile']} ({st['reduction_pct']:+.2f} %); "
+          f"best on flat: {fl['profile']} ({fl['reduction_pct']:+.2f} %), "
           f"which gives {fig['flat_best_on_stairs_pct']:+.2f} % on stairs")
 
 
@@ -1030,7 +1046,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help=f"simulated minutes per robustness task (default {DEFAULT_MINUTES:g}, "
                              f"{QUICK_MINUTES:g} with --quick); the fatigue session lasts twice as long")
     parser.add_argument("--quick", action="store_true",
-                        help=f"smoke run: {QUICK_MINUTES * 60:.0f} s robustness tasks, users {', '.join(QUICK_USERS)} only")
+                        help=f"smoke run: {QUICK_MINUTES * 60:.0f} s robustness tasks, "
+                             f"users {', '.join(QUICK_USERS)} only")
     parser.add_argument("--json", type=Path, default=DEFAULT_JSON, help="where to write the figures "
                         f"(default {DEFAULT_JSON.relative_to(REPO_ROOT)})")
     parser.add_argument("--seed", type=int, default=0, help="base seed of every run (default 0)")
@@ -1039,8 +1056,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     if args.minutes is None:
         args.minutes = QUICK_MINUTES if args.quick else DEFAULT_MINUTES
     if not args.minutes * 60.0 * FATIGUE_SESSION_FACTOR >= 2 * FATIGUE_WINDOW_S:
-        parser.error(f"--minutes must be at least {FATIGUE_WINDOW_S / 60.0:g} so that the fatigue session holds "
-                     f"two {FATIGUE_WINDOW_S:.0f} s windows; got {args.minutes}")
+        parser.error(f"--minutes must be at least {FATIGUE_WINDOW_S / 60.0:g} so that the fatigue session "
+                     f"holds two {FATIGUE_WINDOW_S:.0f} s windows; got {args.minutes}")
     if args.workers < 1:
         parser.error(f"--workers must be at least 1; got {args.workers}")
     return args
@@ -1058,9 +1075,9 @@ def main(argv: list[str] | None = None) -> int:
     terrains = tuple(terrain_names())
     robust_users = QUICK_USERS if args.quick else tuple(user_names())
     tasks = plan_tasks(args, robust_users, terrains)
-    print(f"{len(tasks) + 3} tasks on {args.workers} spawned workers; robustness {args.minutes:g} simulated min "
-          f"per task for {', '.join(robust_users)}; fatigue session {FATIGUE_SESSION_FACTOR * args.minutes:g} min",
-          flush=True)
+    print(f"{len(tasks) + 3} tasks on {args.workers} spawned workers; robustness {args.minutes:g} simulated "
+          f"min per task for {', '.join(robust_users)}; fatigue session "
+          f"{FATIGUE_SESSION_FACTOR * args.minutes:g} min", flush=True)
     results = run_all(tasks, args.workers, args.seed)
 
     figures: dict[str, Any] = {}
@@ -1080,8 +1097,9 @@ def main(argv: list[str] | None = None) -> int:
     report("4_personalisation", "4. Personalisation sweep (P1-P6, flat)", lambda: section_sweep(results),
            print_sweep, figures, checks,
            [Check("4", "personalisation: best single profile's shortfall", "", "> 2 pp", None)])
-    report("5a_fatigue", "5a. Fatigue (P1, flat, zero torque)", lambda: section_fatigue(results), print_fatigue,
-           figures, checks, [Check("5a", "fatigue raises EMG", "", "last 60 s > first 60 s", None)])
+    report("5a_fatigue", "5a. Fatigue (P1, flat, zero torque)", lambda: section_fatigue(results),
+           print_fatigue, figures, checks,
+           [Check("5a", "fatigue raises EMG", "", "last 60 s > first 60 s", None)])
     report("5b_stairs", "5b. Terrain-dependent best profile (P1, stairs)",
            lambda: section_stairs(results), print_stairs, figures, checks,
            [Check("5b", "terrain changes P1's best profile", "", "different", None)])

@@ -65,10 +65,15 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from pettingzoo import ParallelEnv
 
-from olive_bench.envs.hip_exo import OBSERVATION_LAYOUT, OBSERVATION_NAMES, HipExoEnv
-from olive_bench.envs.registration import MAX_EPISODE_STEPS, NAMESPACE, VERSION, env_id, register_all, users_in_split
+try:
+    from pettingzoo import ParallelEnv
+except ImportError as exc:  # pragma: no cover - depends on the installed extras
+    raise ImportError('olive_bench.envs.multi needs PettingZoo: pip install "olive-bench[marl]"') from exc
+
+from olive_bench.envs.hip_exo import DEFAULT_REWARD_WEIGHTS, OBSERVATION_LAYOUT, OBSERVATION_NAMES, OBSERVATION_SLICES, HipExoEnv
+from olive_bench.envs.registration import MAX_EPISODE_STEPS, NAMESPACE, VERSION, register_all, users_in_split
+from olive_bench.envs.registration import env_id as _env_id
 from olive_bench.specs import load_device, terrain_names, user_names
 
 EXO_LEFT, EXO_RIGHT, HUMAN = "exo_left", "exo_right", "human"
@@ -130,6 +135,8 @@ AGENT_OBSERVATION_NAMES: dict[str, tuple[str, ...]] = {
 }
 """Name of every observation element of each agent (single-agent names for the exoskeleton agents)."""
 
+_EMG = OBSERVATION_SLICES["emg"]
+_EMG_LEFT, _EMG_RIGHT = slice(_EMG.start, _EMG.start + 4), slice(_EMG.start + 4, _EMG.stop)
 _HUMAN_LOW = np.array([-1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0], dtype=np.float32)
 _HUMAN_HIGH = np.array([1.0, 1.0, 5.0, 5.0, 1.0, 1.0, 1.0], dtype=np.float32)
 _ID_PATTERN = re.compile(rf"^{NAMESPACE}/HipExo-([A-Za-z]+)(?:-([A-Za-z0-9]+))?-v(\d+)$")
@@ -155,7 +162,7 @@ class HipExoParallelEnv(ParallelEnv):
         max_cycles: int = MAX_EPISODE_STEPS,
         population: tuple[str, ...] | None = None,
         context: str = "none",
-        reward_weights: tuple[float, float, float] = (0.4, 0.3, 0.3),
+        reward_weights: tuple[float, float, float] = DEFAULT_REWARD_WEIGHTS,
         render_mode: str | None = None,
     ) -> None:
         if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1:
@@ -224,7 +231,7 @@ class HipExoParallelEnv(ParallelEnv):
         observations = self._observations(obs, info)
         rewards = {a: float(reward) for a in EXO_AGENTS}
         if self.with_human:
-            rewards[HUMAN] = float(np.clip(1.0 - float(obs[16:24].mean()), 0.0, 1.0))
+            rewards[HUMAN] = float(np.clip(1.0 - float(obs[_EMG].mean()), 0.0, 1.0))
         terminations = {a: bool(terminated) for a in live}
         truncations = {a: bool(truncated) for a in live}
         infos = {a: dict(info) for a in live}
@@ -268,8 +275,8 @@ class HipExoParallelEnv(ParallelEnv):
             terms = info["reward_terms"]
             h = np.empty(7, dtype=np.float64)
             h[0:2] = np.asarray(info["exo_torque"], dtype=np.float64) / self._torque_limit
-            h[2] = obs[16:20].mean()
-            h[3] = obs[20:24].mean()
+            h[2] = obs[_EMG_LEFT].mean()
+            h[3] = obs[_EMG_RIGHT].mean()
             h[4:7] = (terms["emg_decrease"], terms["effort_proxy"], terms["stability"])
             out[HUMAN] = np.clip(np.nan_to_num(h), _HUMAN_LOW, _HUMAN_HIGH).astype(np.float32)
         return out
@@ -299,7 +306,7 @@ def parallel_env(terrain: str = "flat", user: str | None = "P1", with_human: boo
     return HipExoParallelEnv(user=user, terrain=terrain, with_human=with_human, **kwargs)
 
 
-def make_parallel(env_id_: str, with_human: bool = False, **kwargs: Any) -> HipExoParallelEnv:
+def make_parallel(env_id: str, with_human: bool = False, **kwargs: Any) -> HipExoParallelEnv:
     """The parallel env of any registered single-agent ID, e.g. ``"olive_bench/HipExo-Course-P3-v0"``.
 
     The ID's user (or population), terrain and time limit (as ``max_cycles``) carry over; ``kwargs``
@@ -307,16 +314,16 @@ def make_parallel(env_id_: str, with_human: bool = False, **kwargs: Any) -> HipE
     choices, or the valid ID pattern.
     """
     ids = register_all()
-    if env_id_ not in ids:
-        match = _ID_PATTERN.match(env_id_) if isinstance(env_id_, str) else None
+    if env_id not in ids:
+        match = _ID_PATTERN.match(env_id) if isinstance(env_id, str) else None
         if match is not None:
             # the single-agent errors name a bad terrain or user and list the valid choices
-            env_id(match.group(1).lower(), match.group(2))
+            _env_id(match.group(1).lower(), match.group(2))
         raise ValueError(
-            f"unknown environment ID {env_id_!r}; valid IDs are {NAMESPACE}/HipExo-{{Terrain}}-{{User}}-v{VERSION} "
+            f"unknown environment ID {env_id!r}; valid IDs are {NAMESPACE}/HipExo-{{Terrain}}-{{User}}-v{VERSION} "
             f"or {NAMESPACE}/HipExo-{{Terrain}}-v{VERSION} (population), valid choices: Terrain in "
             f"{', '.join(t.capitalize() for t in terrain_names())}; User in {', '.join(user_names())}")
-    spec = gym.spec(env_id_)
+    spec = gym.spec(env_id)
     params: dict[str, Any] = dict(spec.kwargs)
     params["max_cycles"] = spec.max_episode_steps or MAX_EPISODE_STEPS
     params.update(kwargs)

@@ -1,0 +1,157 @@
+"""Physics envelopes of the simulated user, fast versions of benchmarks/validate_sim.py.
+
+Each test runs seconds of simulated walking; the full figures (10-minute robustness for every user,
+terrain and torque condition, the personalisation sweep) come from ``benchmarks/validate_sim.py``.
+"""
+
+import numpy as np
+import pytest
+
+from olive_bench.sim.physiology import BASAL_W_PER_KG
+from olive_bench.sim.simulator import ExoSimulator
+
+BINS = 50
+
+
+def walk(user: str, terrain: str, seconds: float, policy=None, seed: int = 0) -> dict[str, np.ndarray]:
+    """Roll the simulator; ``policy(out) -> command`` (fraction of the limit), zero torque by default."""
+    sim = ExoSimulator(user, terrain)
+    out = sim.reset(np.random.default_rng(seed))
+    rows: dict[str, list] = {k: [] for k in ("met", "hip_tau", "hip_q", "phase", "guide", "emg", "fall", "x", "exo")}
+    for _ in range(int(seconds / 0.01)):
+        out = sim.step(np.zeros(2) if policy is None else policy(out))
+        rows["met"].append(out.metabolic_rate)
+        rows["hip_tau"].append(out.human_hip_torque)
+        rows["hip_q"].append(out.joint_angle[:, 0])
+        rows["phase"].append(out.gait_phase)
+        rows["guide"].append(out.guide_force)
+        rows["emg"].append(out.emg)
+        rows["fall"].append(out.fall)
+        rows["x"].append(out.com[0])
+        rows["exo"].append(out.exo_torque)
+    res = {k: np.asarray(v) for k, v in rows.items()}
+    res["mass"] = np.array(sim.user.mass_kg)
+    return res
+
+
+def phase_average(values: np.ndarray, phase: np.ndarray, smooth: bool = True) -> np.ndarray:
+    """(2, BINS) mean of (T, 2) ``values`` per gait-phase bin of each leg, smoothed by a circular
+    3-bin (6 % of the cycle) moving average as normative gait curves are low-pass filtered."""
+    out = np.zeros((2, BINS))
+    for side in (0, 1):
+        b = np.minimum((phase[:, side] * BINS).astype(int), BINS - 1)
+        out[side] = np.bincount(b, values[:, side], BINS) / np.maximum(np.bincount(b, minlength=BINS), 1)
+    if smooth:
+        out = (np.roll(out, 1, axis=1) + out + np.roll(out, -1, axis=1)) / 3.0
+    return out
+
+
+@pytest.fixture(scope="module")
+def p1_flat() -> dict[str, np.ndarray]:
+    return walk("P1", "flat", 30.0)
+
+
+def test_unassisted_p1_walks_at_its_preferred_speed(p1_flat) -> None:
+    x = p1_flat["x"][500:]
+    speed = (x[-1] - x[0]) / (len(x) * 0.01)
+    assert 1.1 < speed < 1.4  # P1 prefers 1.25 m/s
+    assert not p1_flat["fall"].any()
+
+
+def test_hip_kinematics_within_normative_bands(p1_flat) -> None:
+    """DOMAIN.md section 1: peak extension -2 to -10 deg, peak flexion 34-37 deg (tolerance 6 deg)."""
+    profile = np.degrees(phase_average(p1_flat["hip_q"][500:], p1_flat["phase"][500:]))
+    for side in (0, 1):
+        assert -16.0 <= profile[side].min() <= 4.0
+        assert 28.0 <= profile[side].max() <= 45.0
+
+
+def test_hip_extensor_moment_and_rms_near_normative(p1_flat) -> None:
+    """Extensor peak of the phase-averaged hip moment in 0.5-1.2 Nm/kg, RMS below 0.6 Nm/kg."""
+    m = p1_flat["mass"]
+    profile = phase_average(p1_flat["hip_tau"][500:], p1_flat["phase"][500:]) / m
+    for side in (0, 1):
+        assert 0.5 <= -profile[side].min() <= 1.2
+    rms = np.sqrt((p1_flat["hip_tau"][500:] ** 2).mean()) / m
+    assert rms < 0.6
+
+
+@pytest.mark.xfail(strict=True, reason="known defect: the simulated user's late-stance hip flexor moment peaks "
+                   "near 0.4 Nm/kg, below the normative 0.5-1.2 Nm/kg (issue note)")
+def test_hip_flexor_moment_near_normative(p1_flat) -> None:
+    profile = phase_average(p1_flat["hip_tau"][500:], p1_flat["phase"][500:]) / p1_flat["mass"]
+    for side in (0, 1):
+        assert 0.5 <= profile[side].max() <= 1.2
+
+
+def test_guide_carries_little_weight_on_level_ground(p1_flat) -> None:
+    weight = p1_flat["mass"] * 9.81
+    vertical_rms = np.sqrt((p1_flat["guide"][500:, 1] ** 2).mean())
+    assert vertical_rms < 0.10 * weight
+
+
+def test_unassisted_metabolic_rate_is_physiological(p1_flat) -> None:
+    gross = p1_flat["met"][500:].mean()
+    assert 3.0 < gross < 4.5  # W/kg, level walking at 1.25 m/s (DOMAIN.md section 5)
+
+
+@pytest.mark.parametrize("terrain", ["slope", "uneven"])
+def test_guide_carries_little_weight_on_slope_and_cobbles(terrain: str) -> None:
+    run = walk("P1", terrain, 30.0)
+    assert not run["fall"].any()
+    assert np.sqrt((run["guide"][300:, 1] ** 2).mean()) < 0.10 * run["mass"] * 9.81
+
+
+@pytest.mark.parametrize("terrain", [
+    "flat", "slope", "stairs",
+    pytest.param("uneven", marks=pytest.mark.xfail(strict=True, reason="known defect: P2 on cobblestones under "
+                                                   "random torque stumbles after 12 s and falls at 16.9 s (issue note)")),
+    "course",
+])
+def test_random_torque_never_makes_nan_or_falls(terrain: str) -> None:
+    rng = np.random.default_rng(1)
+    run = walk("P2", terrain, 20.0, policy=lambda out: rng.uniform(-1, 1, 2))
+    assert np.isfinite(run["met"]).all() and np.isfinite(run["emg"]).all()
+    assert not run["fall"].any()
+
+
+def test_assistance_lowers_effort_and_resistance_raises_it(p1_flat) -> None:
+    """A profile proportional to the user's own hip moment (peak 0.2 Nm/kg) lowers net metabolic
+    effort, the negated profile raises it, and mean EMG moves the same way."""
+    m = float(p1_flat["mass"])
+    bio = phase_average(p1_flat["hip_tau"][500:], p1_flat["phase"][500:], smooth=False)
+    profile = bio * (0.2 * m / np.abs(bio).max()) / 15.0  # fraction of the 15 Nm limit
+
+    def follow(sign: float):
+        def policy(out):
+            b = np.minimum((out.gait_phase * BINS).astype(int), BINS - 1)
+            return sign * profile[[0, 1], b]
+        return policy
+
+    def net(run):
+        return run["met"][2000:].mean() - BASAL_W_PER_KG
+
+    zero = walk("P1", "flat", 40.0)
+    assist = walk("P1", "flat", 40.0, follow(1.0))
+    resist = walk("P1", "flat", 40.0, follow(-1.0))
+    reduction = 100 * (net(zero) - net(assist)) / net(zero)
+    increase = 100 * (net(resist) - net(zero)) / net(zero)
+    assert reduction >= 5.0, reduction  # the full-length check (>= 8 %) is in benchmarks/validate_sim.py
+    assert increase > 0.0, increase
+    assert assist["emg"][2000:].mean() < zero["emg"][2000:].mean() < resist["emg"][2000:].mean()
+
+
+def test_fatigue_raises_emg_for_the_same_work() -> None:
+    sim = ExoSimulator("P4", "flat")
+    sim.reset(np.random.default_rng(0))
+    sim.effort.fatigue_rate_per_hour = 30.0  # an hour of fatigue in two minutes of simulation
+    early, late = [], []
+    for i in range(6000):
+        out = sim.step(np.zeros(2))
+        if 500 <= i < 1500:
+            early.append((out.emg.mean(), np.abs(out.human_hip_torque).mean()))
+        if i >= 5000:
+            late.append((out.emg.mean(), np.abs(out.human_hip_torque).mean()))
+    (e0, t0), (e1, t1) = np.mean(early, axis=0), np.mean(late, axis=0)
+    assert e1 > 1.1 * e0
+    assert abs(t1 - t0) < 0.1 * t0  # same torque, more EMG
