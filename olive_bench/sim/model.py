@@ -19,11 +19,17 @@ Actuators, all inside MuJoCo so that no Python runs per physics step:
 
 from __future__ import annotations
 
+import ctypes.util
 import dataclasses
+import os
 
-import mujoco
-import numpy as np
-from dm_control import mjcf
+# dm_control picks an OpenGL backend when it is imported; with no display, choose before it does
+# (EGL where Mesa's libEGL is installed, no rendering otherwise).
+os.environ.setdefault("MUJOCO_GL", "egl" if ctypes.util.find_library("EGL") else "disable")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from dm_control import mjcf  # noqa: E402
 
 from olive_bench.sim.terrain import Terrain
 from olive_bench.specs import DeviceSpec, UserSpec
