@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from olive_bench.sim.model import GRAVITY_MPS2, PELVIS_TILT_RAD, BodyDims
+from olive_bench.sim.model import FOOT_SPHERE_RADIUS_M, GRAVITY_MPS2, PELVIS_TILT_RAD, BodyDims
 from olive_bench.sim.terrain import GAIT_MODES, Terrain
 from olive_bench.specs import SEGMENT_KINDS, UserSpec
 
@@ -39,6 +39,8 @@ LOWERING_START = 0.7
 """Swing phase from which the body is lowered towards a lower landing (stairs and slopes down)."""
 DESCENT_AIM_SHORT_M = 0.0
 """Going down stairs the swing foot aims this far behind its foothold: the leg's momentum carries it on."""
+FOOTHOLD_MARGIN_M = 0.01
+"""Clear flat surface a foothold needs beyond the foot's contact spheres, front and back (m)."""
 MAX_REANCHOR_M = 0.15
 """Largest correction of a footfall to where the foot really landed (m)."""
 REANCHOR_THRESHOLD_M = 0.01
@@ -164,9 +166,14 @@ class GaitPlanner:
         self.heel = (dims.heel_x_m, -dims.sole_z_m)
         self.ball = (dims.ball_x_m, -dims.sole_z_m)
         self._candidate_dx = np.arange(0.2, 1.3 * self.level_step_m + 0.3, 0.01)
-        spread = terrain.window_spread(self.heel[0] - 0.03, self.ball[0] + 0.03)
+        # a clear margin around the foot's spheres, smaller for a foot too long for the treads
+        span = self.ball[0] - self.heel[0] + 2 * FOOT_SPHERE_RADIUS_M
+        treads = terrain.tread_m[terrain.tread_m > 0]
+        room = 0.5 * (float(treads.min()) - span) - 0.008 if treads.size else FOOTHOLD_MARGIN_M
+        margin = FOOT_SPHERE_RADIUS_M + min(FOOTHOLD_MARGIN_M, max(room, 0.002))
+        self._spread = terrain.window_spread(self.heel[0] - margin, self.ball[0] + margin)
         rough = (terrain.kind_code == _SLOPE) | (terrain.kind_code == _COBBLES)
-        self._foothold_ok = (spread < 0.005) | rough[None, :]
+        self._foothold_ok = (self._spread < 0.005) | rough[None, :]
         """(2, n) per terrain sample and foot line: may the ankle be placed there."""
         self.footfalls: list[Footfall] = []
         self._z_ref = 0.0
@@ -218,11 +225,12 @@ class GaitPlanner:
         if terrain.kind_code[prev_i] == _STAIRS:
             want[:] = terrain.tread_m[prev_i]
         want = np.where(kinds == _STAIRS, terrain.tread_m[idx], want)
-        score = np.abs(self._candidate_dx - want)
-        score[~self._foothold_ok[side, idx]] = np.inf
+        error = np.abs(self._candidate_dx - want)
+        score = np.where(self._foothold_ok[side, idx], error, np.inf)
         j = int(np.argmin(score))
-        # no valid foothold at all: take the nominal step and let the physics decide
-        best = float(xs[j]) if math.isfinite(score[j]) else prev.x + self.level_step_m
+        if not math.isfinite(score[j]):  # no clean foothold (a foot longer than the tread): least overhang
+            j = int(np.argmin(self._spread[side, idx] + 0.1 * error))
+        best = float(xs[j])
         z, pitch = self._foot_pose_on_ground(best, side)
         dz = z - prev.z
         label = terrain.label_at(0.5 * (best + prev.x))
