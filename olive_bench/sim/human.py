@@ -29,6 +29,7 @@ from olive_bench.sim.terrain import GAIT_MODES, Terrain
 from olive_bench.specs import SEGMENT_KINDS, UserSpec
 
 _SLOPE, _STAIRS, _COBBLES = (SEGMENT_KINDS.index(k) for k in ("slope", "stairs", "cobbles"))
+_STAIR_MODES = (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("stairs_down"))
 PHASE_BINS = 50
 """Phase resolution of the user's learned torque patterns (bins per stride)."""
 MAX_PELVIS_VERTICAL_SPEED = 0.3
@@ -68,6 +69,8 @@ PUSH_LEARNING_SCALE = 0.1
 """Fraction of the servo torque at a phase moved into the learned feedforward per visit."""
 LANDING_PITCH_RAD = 0.15
 """Foot pitch (toe up) at heel strike on level ground."""
+FOREFOOT_PITCH_RAD = 0.2
+"""On stairs the forefoot lands first (Riener 2002): foot pitch (toe down) at touch-down."""
 TOE_OFF_PITCH_RAD = -0.8
 """Foot pitch (toe down) at lift-off."""
 _TRUNK_LEAN_RAD = (0.0, 0.08, -0.03, 0.06, -0.04)
@@ -305,6 +308,10 @@ class GaitPlanner:
         heel_pt = (f.x + hx, f.z + hz)
         bx, bz = rot(self.ball, f.pitch)
         ball_pt = (f.x + bx, f.z + bz)
+        if phase < load_end and f.mode in _STAIR_MODES:  # forefoot strike: heel lowers about the ball
+            p = f.pitch - FOREFOOT_PITCH_RAD * (1.0 - smooth5(phase / load_end))
+            vx, vz = rot(self.ball, p)
+            return ball_pt[0] - vx, ball_pt[1] - vz, p, 1.0
         if phase < load_end:  # heel rocker: from the landing pitch down to foot-flat, about the heel
             p = f.pitch + LANDING_PITCH_RAD * (1.0 - smooth5(phase / load_end))
             vx, vz = rot(self.heel, p)
@@ -388,7 +395,7 @@ class GaitPlanner:
         """
         p0 = self._preswing_start
         x0, z0, pitch0, _ = self._stance_foot(f, p0, side)
-        x1, z1, pitch1 = nxt.x, nxt.z, nxt.pitch
+        x1, z1, pitch1, _ = self._stance_foot(nxt, 0.0, side)  # the forefoot-strike pose
         s = (phase - p0) / (1.0 - p0)
         clearance = SWING_CLEARANCE_M[nxt.mode]
         top = max(z0, z1) + clearance
