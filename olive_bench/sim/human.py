@@ -377,8 +377,9 @@ class GaitPlanner:
             aq = _hermite((phase - p0) / (0.62 - p0), q0[2], v0[2], _ANKLE_PUSH_OFF_RAD, 0.0, (0.62 - p0) * stride)
         else:
             aq = _via_peak(phase, 0.62, 0.76, _ANKLE_PUSH_OFF_RAD, 0.0, _ANKLE_SWING_RAD, q1[2], stride)
-        if 0.64 < phase < 0.92:
-            clearance = SWING_CLEARANCE_M[nxt.mode] * math.sin(math.pi * (phase - 0.62) / 0.32)
+        lift_off = self.stance_fraction
+        if lift_off + 0.01 < phase < 0.92:
+            clearance = SWING_CLEARANCE_M[nxt.mode] * math.sin(math.pi * (phase - lift_off) / (0.94 - lift_off))
             for _ in range(12):
                 if self._sole_gap(hip, pelvis_pitch, hq, kq, aq, side) >= clearance:
                     break
