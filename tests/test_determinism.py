@@ -79,3 +79,19 @@ def test_vector_envs_sync_and_async_agree_with_single_envs() -> None:
         assert obs.shape == (2, 30)
         assert np.array_equal(obs, np.stack(single)), mode
         assert "metabolic_rate" in infos
+
+
+def test_reset_with_a_seed_does_not_depend_on_the_previous_episode() -> None:
+    env = gym.make(EID)
+    first, _ = env.reset(seed=9)
+    for _ in range(137):
+        env.step(np.array([0.5, -0.5], dtype=np.float32))
+    again, _ = env.reset(seed=9)
+    assert np.array_equal(first, again)
+    a = np.array([0.2, 0.1], dtype=np.float32)
+    fresh = gym.make(EID)
+    fresh.reset(seed=9)
+    for _ in range(40):
+        o1, *_ = env.step(a)
+        o2, *_ = fresh.step(a)
+        assert np.array_equal(o1, o2)

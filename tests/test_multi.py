@@ -1,4 +1,4 @@
-"""The PettingZoo parallel env: API and seed tests, documented spaces, the human agent, episode end, errors."""
+"""The PettingZoo parallel env: API and seed tests, documented spaces, human agent, episode end, errors."""
 
 import os
 
@@ -9,8 +9,8 @@ import pytest
 
 pettingzoo_test = pytest.importorskip("pettingzoo.test")
 
-from olive_bench.envs import OBSERVATION_NAMES, HipExoEnv  # noqa: E402
-from olive_bench.envs.multi import (  # noqa: E402
+from olive_bench.envs import OBSERVATION_NAMES, HipExoEnv
+from olive_bench.envs.multi import (
     AGENT_OBSERVATION_INDICES,
     AGENT_OBSERVATION_NAMES,
     EXO_OBSERVATION_LAYOUT,
@@ -23,8 +23,8 @@ from olive_bench.envs.multi import (  # noqa: E402
     parallel_env,
     run_per_side,
 )
-from olive_bench.envs.registration import users_in_split  # noqa: E402
-from olive_bench.specs import load_user  # noqa: E402
+from olive_bench.envs.registration import users_in_split
+from olive_bench.specs import load_user
 
 
 @pytest.mark.parametrize("with_human", [False, True])
@@ -73,9 +73,6 @@ def test_same_seed_same_trajectory_in_fresh_envs() -> None:
     assert not _same(a, c)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "single-agent env bug: HipExoEnv.reset(seed=s) depends on the previous episode (GaitPlanner.reset "
-    "keeps _last_dq / _last_q from it), so a second reset with the same seed differs; not the parallel env's"))
 def test_same_seed_same_trajectory_after_another_episode() -> None:
     env = parallel_env("uneven", "P2", with_human=True)
     a = _trajectory(env, 3, steps=50)
@@ -108,9 +105,11 @@ def test_exo_observation_is_documented_by_name() -> None:
 
 def test_human_observation_is_documented_by_name() -> None:
     assert [n for n, _, _ in HUMAN_OBSERVATION_LAYOUT] == list(AGENT_OBSERVATION_NAMES["human"])
-    assert AGENT_OBSERVATION_NAMES["human"] == ("felt_exo_torque_left", "felt_exo_torque_right", "emg_mean_left",
-                                                "emg_mean_right", "emg_decrease", "effort_proxy", "stability")
-    assert {k: s.stop - s.start for k, s in HUMAN_OBSERVATION_SLICES.items()} == {"felt": 2, "emg": 2, "summary": 3}
+    assert AGENT_OBSERVATION_NAMES["human"] == (
+        "felt_exo_torque_left", "felt_exo_torque_right", "emg_mean_left", "emg_mean_right",
+        "emg_decrease", "effort_proxy", "stability")
+    sizes = {k: s.stop - s.start for k, s in HUMAN_OBSERVATION_SLICES.items()}
+    assert sizes == {"felt": 2, "emg": 2, "summary": 3}
 
 
 def test_spaces_observations_rewards_and_state() -> None:
@@ -124,15 +123,16 @@ def test_spaces_observations_rewards_and_state() -> None:
     assert env.action_space("human").low[0] == 0.0 and env.action_space("human").high[0] == 1.0
     obs, infos = env.reset(seed=1)
     for _ in range(30):
-        obs, rew, term, trunc, infos = env.step({"exo_left": np.array([0.2], np.float32),
-                                                 "exo_right": np.array([-0.1], np.float32),
-                                                 "human": np.array([0.5], np.float32)})
+        obs, rew, _, _, infos = env.step({"exo_left": np.array([0.2], np.float32),
+                                          "exo_right": np.array([-0.1], np.float32),
+                                          "human": np.array([0.5], np.float32)})
     full = env.state()
     assert full.shape == (30,)
     for agent in ("exo_left", "exo_right"):
         assert obs[agent] in env.observation_space(agent)
         np.testing.assert_array_equal(obs[agent], full[AGENT_OBSERVATION_INDICES[agent]])
-    assert obs["exo_left"][EXO_OBSERVATION_SLICES["context"]].sum() == 1.0  # oracle context reaches both sides
+    # the oracle context reaches both sides
+    assert obs["exo_left"][EXO_OBSERVATION_SLICES["context"]].sum() == 1.0
     assert obs["human"] in env.observation_space("human")
     info = infos["human"]
     np.testing.assert_allclose(obs["human"][0:2], np.clip(info["exo_torque"] / 15.0, -1, 1), rtol=1e-6)
@@ -148,10 +148,11 @@ def test_human_at_one_half_is_the_single_agent_env() -> None:
     single, multi = HipExoEnv("P3", "flat"), parallel_env("flat", "P3", with_human=True)
     o1, _ = single.reset(seed=9)
     o2, _ = multi.reset(seed=9)
+    np.testing.assert_array_equal(o1[AGENT_OBSERVATION_INDICES["exo_left"]], o2["exo_left"])
     for k in range(200):
         u = np.array([0.3 * np.sin(0.05 * k), -0.2], np.float32)
         o1, r1, *_ = single.step(u)
-        o2, r2, *_ = multi.step({"exo_left": u[:1], "exo_right": u[1:], "human": np.array([0.5], np.float32)})
+        _, r2, *_ = multi.step({"exo_left": u[:1], "exo_right": u[1:], "human": np.array([0.5], np.float32)})
     np.testing.assert_array_equal(o1, multi.state())
     assert r1 == r2["exo_left"]
     np.testing.assert_array_equal(single.sim.memory.expected_exo, multi.sim.memory.expected_exo)
@@ -224,21 +225,24 @@ def test_make_parallel_carries_the_registered_id_over() -> None:
     env = make_parallel("olive_bench/HipExo-Stairs-Hemiparetic-v0")
     assert env.env.users == ("Hemiparetic",) and env.env.terrain == "stairs" and env.max_cycles == 6000
     pop = make_parallel("olive_bench/HipExo-Flat-v0", with_human=True, max_cycles=10)
-    assert pop.env.users == users_in_split("train") and pop.max_cycles == 10 and "human" in pop.possible_agents
+    assert pop.env.users == users_in_split("train") and pop.max_cycles == 10
+    assert "human" in pop.possible_agents
     assert parallel_env("flat", None).env.users == users_in_split("train")
 
 
 def test_bad_arguments_list_the_valid_choices() -> None:
-    with pytest.raises(ValueError, match="unknown terrain 'mud'; valid choices: course, flat, slope, stairs, uneven"):
+    terrains = "course, flat, slope, stairs, uneven"
+    users = "HeavyTall, Hemiparetic, Older, P1, P2, P3, P4, P5, P6"
+    with pytest.raises(ValueError, match=f"unknown terrain 'mud'; valid choices: {terrains}$"):
         parallel_env("mud")
-    with pytest.raises(ValueError, match="unknown user 'P9'; valid choices: HeavyTall, Hemiparetic, Older, P1"):
+    with pytest.raises(ValueError, match=f"unknown user 'P9'; valid choices: {users}$"):
         parallel_env("flat", "P9")
     with pytest.raises(ValueError, match="unknown terrain 'mud'; valid choices"):
         make_parallel("olive_bench/HipExo-Mud-P1-v0")
     with pytest.raises(ValueError, match="unknown user 'P9'; valid choices"):
         make_parallel("olive_bench/HipExo-Flat-P9-v0")
-    with pytest.raises(ValueError, match=r"unknown environment ID 'CartPole-v1'; valid IDs .*valid choices: "
-                                         r"Terrain in Course, Flat, Slope, Stairs, Uneven; User in HeavyTall"):
+    valid = f"valid choices: Terrain in Course, Flat, Slope, Stairs, Uneven; User in {users}$"
+    with pytest.raises(ValueError, match=r"unknown environment ID 'CartPole-v1'; valid IDs .*" + valid):
         make_parallel("CartPole-v1")
     with pytest.raises(ValueError, match="unknown environment ID 'olive_bench/HipExo-Flat-P1-v1'"):
         make_parallel("olive_bench/HipExo-Flat-P1-v1")

@@ -23,6 +23,7 @@ import contextlib
 import importlib
 import io
 import logging
+import multiprocessing
 import warnings
 from collections.abc import Iterator
 from typing import Any
@@ -110,9 +111,15 @@ def check_torchrl(env_id: str, *, seed: int | None = 0) -> dict[str, Any]:
 
     Returns ``{"checker", "version", "env_id", "warnings", "output"}`` where ``output`` holds the
     lines torchrl logged (``"check_env_specs succeeded!"``); raises ``AssertionError`` on a spec mismatch.
+    Importing torchrl sets the process's multiprocessing start method to "spawn"; when this call is
+    what imports it, the previous start method is put back.
     """
     _require("tensordict")
+    start_method = multiprocessing.get_start_method(allow_none=True)
     envs = _require("torchrl.envs")
+    if multiprocessing.get_start_method(allow_none=True) != start_method:
+        # importing torchrl switches the whole process to "spawn": keep the caller's choice
+        multiprocessing.set_start_method(start_method, force=True)
     from torchrl.envs.utils import check_env_specs
 
     handler = _ListHandler()
@@ -148,10 +155,12 @@ def check_pettingzoo(terrain: str = "flat", user: str | None = "P1", *, with_hum
     try:
         with _recorded_warnings() as messages, contextlib.redirect_stdout(out):
             parallel_api_test(env, num_cycles=num_cycles)
-            parallel_seed_test(lambda: parallel_env(terrain, user, with_human=with_human), num_cycles=num_cycles)
+            parallel_seed_test(lambda: parallel_env(terrain, user, with_human=with_human),
+                               num_cycles=num_cycles)
     finally:
         env.close()
-    return {"checker": "pettingzoo.test.parallel_api_test + parallel_seed_test", "version": _version("pettingzoo"),
+    return {"checker": "pettingzoo.test.parallel_api_test + parallel_seed_test",
+            "version": _version("pettingzoo"),
             "env": f"parallel_env({terrain!r}, {user!r}, with_human={with_human})", "warnings": messages,
             "output": out.getvalue().strip()}
 

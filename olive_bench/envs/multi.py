@@ -60,7 +60,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -71,7 +71,13 @@ try:
 except ImportError as exc:  # pragma: no cover - depends on the installed extras
     raise ImportError('olive_bench.envs.multi needs PettingZoo: pip install "olive-bench[marl]"') from exc
 
-from olive_bench.envs.hip_exo import DEFAULT_REWARD_WEIGHTS, OBSERVATION_LAYOUT, OBSERVATION_NAMES, OBSERVATION_SLICES, HipExoEnv
+from olive_bench.envs.hip_exo import (
+    DEFAULT_REWARD_WEIGHTS,
+    OBSERVATION_LAYOUT,
+    OBSERVATION_NAMES,
+    OBSERVATION_SLICES,
+    HipExoEnv,
+)
 from olive_bench.envs.registration import MAX_EPISODE_STEPS, NAMESPACE, VERSION, register_all, users_in_split
 from olive_bench.envs.registration import env_id as _env_id
 from olive_bench.specs import load_device, terrain_names, user_names
@@ -94,7 +100,8 @@ def _exo_source_names(own: str, other: str) -> tuple[str, ...]:
 
 
 EXO_OBSERVATION_LAYOUT: tuple[tuple[str, str, str], ...] = tuple(
-    [(f"own_imu_{kind}_{axis}", "imu", "m/s^2" if kind == "acc" else "rad/s") for kind in ("acc", "gyro") for axis in "xyz"]
+    [(f"own_imu_{kind}_{axis}", "imu", "m/s^2" if kind == "acc" else "rad/s")
+     for kind in ("acc", "gyro") for axis in "xyz"]
     + [("own_hip_angle", "hip", "rad"), ("own_hip_velocity", "hip", "rad/s")]
     + [(f"own_emg_{m}", "emg", "MVC") for m in _MUSCLES]
     + [("own_vibration", "vibration", "N")]
@@ -150,8 +157,10 @@ class HipExoParallelEnv(ParallelEnv):
     ``human`` agent; ``max_cycles`` (positive int, default 6000) is the time limit in control steps.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "name": "olive_bench_hip_exo_parallel_v0",
-                "is_parallelizable": True}
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["rgb_array"], "render_fps": 50, "name": "olive_bench_hip_exo_parallel_v0",
+        "is_parallelizable": True,
+    }
 
     def __init__(
         self,
@@ -181,7 +190,9 @@ class HipExoParallelEnv(ParallelEnv):
                           dtype=np.float32)
             for a in EXO_AGENTS
         }
-        self.action_spaces: dict[str, spaces.Box] = {a: spaces.Box(-1.0, 1.0, (1,), np.float32) for a in EXO_AGENTS}
+        self.action_spaces: dict[str, spaces.Box] = {
+            a: spaces.Box(-1.0, 1.0, (1,), np.float32) for a in EXO_AGENTS
+        }
         if self.with_human:
             self.observation_spaces[HUMAN] = spaces.Box(_HUMAN_LOW, _HUMAN_HIGH, dtype=np.float32)
             self.action_spaces[HUMAN] = spaces.Box(0.0, 1.0, (1,), np.float32)
@@ -219,8 +230,9 @@ class HipExoParallelEnv(ParallelEnv):
             return {}, {}, {}, {}, {}
         missing = [a for a in self.agents if a not in actions]
         if missing:
-            raise ValueError(f"no action for live agent(s) {', '.join(missing)}; live agents: {', '.join(self.agents)}")
-        command = np.array([self._scalar(actions[EXO_LEFT], EXO_LEFT), self._scalar(actions[EXO_RIGHT], EXO_RIGHT)])
+            raise ValueError(f"no action for live agent(s) {', '.join(missing)}; "
+                             f"live agents: {', '.join(self.agents)}")
+        command = np.array([self._scalar(actions[a], a) for a in EXO_AGENTS])
         if self.with_human:
             reliance = min(max(self._scalar(actions[HUMAN], HUMAN), 0.0), 1.0)
             self.env.sim.memory.adaptation_rate = self._base_rate() * 2.0 * reliance
@@ -300,7 +312,8 @@ def parallel_env(terrain: str = "flat", user: str | None = "P1", with_human: boo
     if user is None:
         if "population" in kwargs:
             return HipExoParallelEnv(terrain=terrain, with_human=with_human, **kwargs)
-        return HipExoParallelEnv(terrain=terrain, with_human=with_human, population=users_in_split("train"), **kwargs)
+        train = users_in_split("train")
+        return HipExoParallelEnv(terrain=terrain, with_human=with_human, population=train, **kwargs)
     if user not in user_names():
         raise ValueError(f"unknown user {user!r}; valid choices: {', '.join(user_names())}")
     return HipExoParallelEnv(user=user, terrain=terrain, with_human=with_human, **kwargs)
@@ -320,7 +333,8 @@ def make_parallel(env_id: str, with_human: bool = False, **kwargs: Any) -> HipEx
             # the single-agent errors name a bad terrain or user and list the valid choices
             _env_id(match.group(1).lower(), match.group(2))
         raise ValueError(
-            f"unknown environment ID {env_id!r}; valid IDs are {NAMESPACE}/HipExo-{{Terrain}}-{{User}}-v{VERSION} "
+            f"unknown environment ID {env_id!r}; valid IDs are "
+            f"{NAMESPACE}/HipExo-{{Terrain}}-{{User}}-v{VERSION} "
             f"or {NAMESPACE}/HipExo-{{Terrain}}-v{VERSION} (population), valid choices: Terrain in "
             f"{', '.join(t.capitalize() for t in terrain_names())}; User in {', '.join(user_names())}")
     spec = gym.spec(env_id)
@@ -367,6 +381,7 @@ def run_per_side(
 
 __all__ = [
     "AGENT_OBSERVATION_INDICES", "AGENT_OBSERVATION_NAMES", "EXO_AGENTS", "EXO_OBSERVATION_LAYOUT",
-    "EXO_OBSERVATION_NAMES", "EXO_OBSERVATION_SLICES", "HUMAN", "HUMAN_OBSERVATION_LAYOUT", "HUMAN_OBSERVATION_NAMES",
+    "EXO_OBSERVATION_NAMES", "EXO_OBSERVATION_SLICES", "HUMAN", "HUMAN_OBSERVATION_LAYOUT",
+    "HUMAN_OBSERVATION_NAMES",
     "HUMAN_OBSERVATION_SLICES", "HipExoParallelEnv", "make_parallel", "parallel_env", "run_per_side",
 ]

@@ -265,6 +265,8 @@ class GaitPlanner:
         self._pitch = math.nan
         self._x_offset = 0.0
         self._swing = [None, None]
+        self._last_q = np.zeros((2, 3))
+        self._last_dq = np.zeros((2, 3))
         self._ensure(0.0)
         targets = self.targets(0.0, 0.01)
         self._prev = None
