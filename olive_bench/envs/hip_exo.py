@@ -47,6 +47,10 @@ SWAY_REF = 4.0
 """RMS forward acceleration deviation (m/s^2) that saturates the stability term's CoM part."""
 SMOOTHING_S = 0.5
 """Time constant of the running sensor averages used by the reward (s)."""
+_SMOOTHING_GAIN = 1.0 - math.exp(-CONTROL_PERIOD_S / SMOOTHING_S)
+HIP_RANGE_MEMORY_S = 1.5
+"""Time constant over which the running hip range forgets old extremes (s)."""
+_RANGE_DECAY = 1.0 - math.exp(-CONTROL_PERIOD_S / HIP_RANGE_MEMORY_S)
 
 
 class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -215,20 +219,21 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         self._emg_asym = 0.0
         self._fwd_mean = float(out.imu[:, _FORWARD_ACC].mean())
         self._sway = 0.0
-        self._hip_hi = out.hip_angle.copy()
-        self._hip_lo = out.hip_angle.copy()
+        self._hip_hi = out.hip_angle.tolist()
+        self._hip_lo = out.hip_angle.tolist()
 
     def _reward(self, out: StepOutput) -> tuple[float, dict[str, float]]:
         """The shaped reward and its three terms, each on [0, 1], from sensor readings only."""
-        k = 1.0 - math.exp(-CONTROL_PERIOD_S / SMOOTHING_S)
+        k = _SMOOTHING_GAIN
+        emg = out.emg.tolist()
+        left, right = sum(emg[:4]), sum(emg[4:])
         emg_prev = self._emg_bar
-        self._emg_bar += k * (float(out.emg.mean()) - self._emg_bar)
+        self._emg_bar += k * ((left + right) / 8.0 - self._emg_bar)
         emg_term = 0.5 + 0.5 * math.tanh((emg_prev - self._emg_bar) / EMG_DELTA_SCALE)
         # effort proxy: IMU variance and contralateral load (EMG) asymmetry
-        acc = out.imu[:, _ACC]  # (n, 6)
-        mag = np.sqrt((acc * acc).reshape(-1, 2, 3).sum(axis=2))  # (n, 2)
+        acc = out.imu[:, _ACC].reshape(-1, 2, 3)
+        mag = np.sqrt(np.einsum("nsk,nsk->ns", acc, acc))  # (n, 2) accelerometer magnitudes
         self._imu_var += k * (float(mag.var(axis=0).mean()) - self._imu_var)
-        left, right = float(out.emg[:4].sum()), float(out.emg[4:].sum())
         self._emg_asym += k * (abs(left - right) / max(left + right, 1e-6) - self._emg_asym)
         effort = min(1.0, 0.5 * min(self._imu_var / IMU_VARIANCE_REF, 1.0) + 0.5 * self._emg_asym)
         # stability: CoM sway proxy and bilateral step asymmetry from the hip encoders
@@ -236,11 +241,14 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         self._fwd_mean += k * (fwd - self._fwd_mean)
         self._sway += k * ((fwd - self._fwd_mean) ** 2 - self._sway)
         sway = min(1.0, math.sqrt(self._sway) / SWAY_REF)
-        decay = 1.0 - math.exp(-CONTROL_PERIOD_S / 1.5)
-        self._hip_hi = np.maximum(out.hip_angle, self._hip_hi - decay * (self._hip_hi - self._hip_lo))
-        self._hip_lo = np.minimum(out.hip_angle, self._hip_lo + decay * (self._hip_hi - self._hip_lo))
-        rng = self._hip_hi - self._hip_lo
-        step_asym = float(abs(rng[0] - rng[1]) / max(rng.sum(), 1e-6))
+        ranges = []
+        for side, q in enumerate(out.hip_angle.tolist()):  # running hip range over about a stride
+            hi, lo = self._hip_hi[side], self._hip_lo[side]
+            shrink = _RANGE_DECAY * (hi - lo)
+            hi, lo = max(q, hi - shrink), min(q, lo + shrink)
+            self._hip_hi[side], self._hip_lo[side] = hi, lo
+            ranges.append(hi - lo)
+        step_asym = abs(ranges[0] - ranges[1]) / max(ranges[0] + ranges[1], 1e-6)
         phi = min(1.0, math.sqrt(0.5 * (sway**2 + step_asym**2)))
         terms = {"emg_decrease": emg_term, "effort_proxy": effort, "stability": phi}
         w1, w2, w3 = self.reward_weights

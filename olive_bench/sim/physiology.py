@@ -46,6 +46,9 @@ ACTIVATION_EXPONENT = 3.0
 gait models use exponents of 2 to 3 (unverified)."""
 
 
+_INV_ETA_POSITIVE = 1.0 / ETA_POSITIVE
+
+
 class EffortModel:
     """Metabolic rate, activations and fatigue of one user."""
 
@@ -74,16 +77,21 @@ class EffortModel:
             metabolic rate (W/kg), mean activation (2, 3) of the net torque's agonists, and mean
             co-contraction activation (2, 3).
         """
-        cap = self.capacity * (1.0 - self.fatigue)[:, None]
-        a_net = np.abs(tau) / cap
-        a_cc = COCONTRACTION_GAIN * np.abs(tau_servo) / cap
-        a = np.minimum(a_net + a_cc, 1.5)
-        heat = HEAT_W_PER_KG_MUSCLE * (self.muscle_kg * a**ACTIVATION_EXPONENT).sum(axis=(1, 2))
-        power = tau * omega
-        work = (np.maximum(power, 0.0) / ETA_POSITIVE).sum(axis=(1, 2)) - np.minimum(power, 0.0).sum(axis=(1, 2)) / ETA_NEGATIVE
-        rate = BASAL_W_PER_KG + METABOLIC_SCALE * float(np.mean(heat + work)) / self.mass_kg
-        mean_a = a.mean(axis=0)
+        n = tau.shape[0]
+        inv_cap = 1.0 / (self.capacity * (1.0 - self.fatigue)[:, None])  # (2, 3) 1/Nm
+        a_net = np.abs(tau) * inv_cap
+        a = np.abs(tau_servo) * (COCONTRACTION_GAIN * inv_cap)
+        a += a_net
+        np.minimum(a, 1.5, out=a)
+        cubes = (a * a * a).reshape(-1, 3).sum(axis=0)  # a ** ACTIVATION_EXPONENT, summed over steps and sides
+        heat = HEAT_W_PER_KG_MUSCLE * float(cubes @ self.muscle_kg)
+        power = (tau * omega).reshape(-1, 3)
+        positive = float(np.maximum(power, 0.0).sum(axis=0) @ _INV_ETA_POSITIVE)
+        negative = float(np.minimum(power, 0.0).sum())
+        rate = BASAL_W_PER_KG + METABOLIC_SCALE * (heat + positive - negative / ETA_NEGATIVE) / (n * self.mass_kg)
+        mean_a = a.sum(axis=0) / n  # (2, 3)
+        mean_net = a_net.sum(axis=0) / n
         load = mean_a.mean(axis=1) / self._ref_activation
         self.fatigue += dt * (self.fatigue_rate_per_hour / 3600.0 * load - FATIGUE_RECOVERY_PER_S * self.fatigue * 0.1)
         np.clip(self.fatigue, 0.0, 0.6, out=self.fatigue)
-        return rate, a_net.mean(axis=0), a_cc.mean(axis=0)
+        return rate, mean_net, mean_a - mean_net

@@ -39,6 +39,10 @@ _MIX_AGONIST = np.array([
     [0.0, 0.0, 1.0, 0.0],   # vastus lateralis: knee extensor
 ])
 _MIX_COCONTRACTION = np.array([[0.5, 0.0], [0.3, 0.3], [0.3, 0.3], [0.0, 0.5]])
+_AGONIST_JOINT = np.array([0, 0, 1, 1])
+"""Joint (hip 0, knee 1) of each agonist column."""
+_FLEXOR_COLUMN = np.array([False, True, False, True])
+"""Whether each agonist column is a flexor (active when the joint's torque is positive)."""
 
 IMU_ACC_NOISE = 0.08
 """Accelerometer white noise per 1 kHz sample (m/s^2)."""
@@ -78,9 +82,8 @@ class EmgSynthesizer:
         sign says which muscle group (flexors or extensors) is the agonist."""
         flexing = tau_mean[:, :2] > 0  # (2, 2) hip, knee
         # [hip extension, hip flexion, knee extension, knee flexion] agonist activations, (2, 4)
-        ago = a_net[:, [0, 0, 1, 1]] * np.concatenate([~flexing[:, :1], flexing[:, :1], ~flexing[:, 1:], flexing[:, 1:]], axis=1)
-        cc = a_cc[:, :2]  # (2, 2)
-        u = ago @ _MIX_AGONIST.T + cc @ _MIX_COCONTRACTION.T  # (2, 4)
+        ago = a_net[:, _AGONIST_JOINT] * np.where(flexing[:, _AGONIST_JOINT], _FLEXOR_COLUMN, ~_FLEXOR_COLUMN)
+        u = ago @ _MIX_AGONIST.T + a_cc[:, :2] @ _MIX_COCONTRACTION.T  # (2, 4)
         return np.clip(u.ravel(), 0.0, 1.0)
 
     def step(self, excitation: np.ndarray, fatigue: np.ndarray, dt: float, rng: np.random.Generator) -> np.ndarray:
@@ -89,19 +92,19 @@ class EmgSynthesizer:
         self._delay[:-1] = self._delay[1:]
         self._delay[-1] = excitation
         a = self.activation
-        rising = delayed > a
-        tau = np.where(rising, EMG_TAU_ACT_S * (0.5 + 1.5 * a), EMG_TAU_DEACT_S / (0.5 + 1.5 * a))
+        scale = 0.5 + 1.5 * a
+        tau = np.where(delayed > a, EMG_TAU_ACT_S * scale, EMG_TAU_DEACT_S / scale)
         a += (delayed - a) * (1.0 - np.exp(-dt / tau))
+        z = rng.standard_normal(24)  # drift, envelope noise, noise floor
         # slow drift: a random walk of the relative amplitude
-        self.drift += rng.normal(0.0, self.drift_per_min * math.sqrt(dt / 60.0), 8)
+        self.drift += z[:8] * (self.drift_per_min * math.sqrt(dt / 60.0))
         # envelope noise: first-order band-limited (about 5 Hz) multiplicative noise
         k = 1.0 - math.exp(-dt * 2 * math.pi * 5.0)
-        self._noise += k * (rng.normal(0.0, 1.0, 8) * math.sqrt(2.0 / k) - self._noise)
+        self._noise += k * (z[8:16] * math.sqrt(2.0 / k) - self._noise)
         fat = np.repeat(fatigue, 4)
         amp = a * self.gain * (1.0 + self.drift) * (1.0 + EMG_FATIGUE_GAIN * fat)
         noisy = amp * (1.0 + EMG_ENVELOPE_NOISE * self.noise_scale * self._noise)
-        floor = EMG_FLOOR_MVC * self.noise_scale * np.abs(rng.normal(0.0, 1.0, 8))
-        return np.maximum(noisy, 0.0) + floor
+        return np.maximum(noisy, 0.0) + (EMG_FLOOR_MVC * self.noise_scale) * np.abs(z[16:])
 
 
 class DeviceSensors:
@@ -136,6 +139,7 @@ class DeviceSensors:
             strut_force: (n, 2, 3) strut forces over one control period (N).
             prev_last: (2, 3) the last sample of the previous period.
         """
-        mag = np.linalg.norm(np.concatenate([prev_last[None], strut_force], axis=0), axis=2)  # (n+1, 2)
-        d = np.diff(mag, axis=0)
-        return np.sqrt((d * d).mean(axis=0)) + np.abs(rng.normal(0.0, VIBRATION_NOISE_N, 2))
+        f = np.concatenate([prev_last[None], strut_force], axis=0)
+        mag = np.sqrt(np.einsum("nsk,nsk->ns", f, f))  # (n+1, 2)
+        d = mag[1:] - mag[:-1]
+        return np.sqrt(np.einsum("ns,ns->s", d, d) / d.shape[0]) + np.abs(rng.standard_normal(2)) * VIBRATION_NOISE_N

@@ -161,6 +161,8 @@ class ExoSimulator:
         self.sensors = DeviceSensors(sens.imu_noise)
         self.safety = SafetyCounts()
         self._ix = _sensor_index(self.h.sensor_slices)
+        self._is_body_geom = np.zeros(self.model.ngeom, dtype=bool)
+        self._is_body_geom[list(self.h.body_geoms)] = True
         self._span_intent = [self.terrain.intent_index_at(0.5 * (sp.x0 + sp.x1)) for sp in self.terrain.spans]
         self._buf = np.zeros((SUBSTEPS, self.model.nsensordata))
         self._kv_over_kp = self.gains.kv / self.gains.kp
@@ -348,13 +350,9 @@ class ExoSimulator:
         mujoco.mj_forward(self.model, self.data)
 
     def _body_touches_ground(self) -> bool:
-        d = self.data
-        body = self.h.body_geoms
-        for i in range(d.ncon):
-            c = d.contact[i]
-            if c.geom1 in body or c.geom2 in body:
-                return True
-        return False
+        """Whether the trunk, a thigh or a shank touches the terrain."""
+        n = self.data.ncon
+        return bool(n) and bool(self._is_body_geom[self.data.contact.geom[:n]].any())
 
 
 @functools.cache
