@@ -102,12 +102,7 @@ def test_guide_carries_little_weight_on_slope_and_cobbles(terrain: str) -> None:
     assert np.sqrt((run["guide"][300:, 1] ** 2).mean()) < 0.10 * run["mass"] * 9.81
 
 
-@pytest.mark.parametrize("terrain", [
-    "flat", "slope", "stairs",
-    pytest.param("uneven", marks=pytest.mark.xfail(strict=True, reason="known defect: P2 on cobblestones under "
-                                                   "random torque stumbles after 12 s and falls at 16.9 s (issue note)")),
-    "course",
-])
+@pytest.mark.parametrize("terrain", ["flat", "slope", "stairs", "uneven", "course"])
 def test_random_torque_never_makes_nan_or_falls(terrain: str) -> None:
     rng = np.random.default_rng(1)
     run = walk("P2", terrain, 20.0, policy=lambda out: rng.uniform(-1, 1, 2))
