@@ -40,6 +40,9 @@ class GaitTraits:
     """Foot-off as a fraction of the stride (normative about 0.59)."""
     step_asymmetry: float
     """(right - left) / mean step time; positive: the right step takes longer."""
+    swing_timing: float
+    """Shift of the swing's knee and hip flexion peaks (fraction of the gait cycle; normative 0): people
+    differ in when they pull the leg through, and so in when assistance helps them most."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,7 +54,8 @@ class PhysiologyTraits:
     strength_right: float
     """Joint torque capacity of the right leg, same scale."""
     fatigue_rate_per_hour: float
-    """Fraction of capacity lost per hour of walking at unassisted level-walking effort."""
+    """Fatigue accrued per hour of walking at unassisted level-walking effort (0-1 scale); it raises EMG
+    amplitude for the same force and lowers torque capacity (``olive_bench.sim.physiology``)."""
     adaptation_rate: float
     """Fraction of a steady assistance pattern the user absorbs into their own feedforward per stride."""
 
@@ -217,6 +221,7 @@ def _load_user(name: str, folder: str | None) -> UserSpec:
             cadence_spm=_take(path, g, "cadence_spm", 60, 150),
             stance_fraction=_take(path, g, "stance_fraction", 0.52, 0.72),
             step_asymmetry=_take(path, g, "step_asymmetry", -0.25, 0.25),
+            swing_timing=_take(path, g, "swing_timing", -0.06, 0.06),
         ),
         physiology=PhysiologyTraits(
             strength_left=_take(path, p, "strength_left", 0.2, 2.0),

@@ -164,6 +164,9 @@ class GaitPlanner:
         self.level_step_m = g.speed_mps * self.level_step_s
         self.stance_fraction = g.stance_fraction
         self._preswing_start = g.stance_fraction - 0.1
+        # the user's own swing timing: when the knee and the hip reach their swing peaks
+        self._knee_peak_phase = 0.72 + g.swing_timing
+        self._hip_peak_phase = 0.88 + g.swing_timing
         self.asymmetry = g.step_asymmetry
         # sole points relative to the ankle in the foot frame (x forward, z up)
         self.heel = (dims.heel_x_m, -dims.sole_z_m)
@@ -372,9 +375,9 @@ class GaitPlanner:
         _, q0, v0, q1, _ = cache
         stride = nxt.t - f.t
         p0 = self._preswing_start
-        hq = _via_peak(phase, p0, 0.88, q0[0], v0[0], q1[0] + _HIP_OVERSHOOT_RAD, q1[0], stride)
+        hq = _via_peak(phase, p0, self._hip_peak_phase, q0[0], v0[0], q1[0] + _HIP_OVERSHOOT_RAD, q1[0], stride)
         k_peak = max(_KNEE_PEAK_RAD[nxt.mode], q0[1] + 0.2)
-        kq = _via_peak(phase, p0, 0.72, q0[1], v0[1], k_peak, q1[1], stride)
+        kq = _via_peak(phase, p0, self._knee_peak_phase, q0[1], v0[1], k_peak, q1[1], stride)
         if phase < 0.62:
             aq = _hermite((phase - p0) / (0.62 - p0), q0[2], v0[2], _ANKLE_PUSH_OFF_RAD, 0.0, (0.62 - p0) * stride)
         else:

@@ -32,6 +32,8 @@ MUSCLE_MASS_FRACTION = np.array([0.070, 0.030, 0.012])
 adductors and hamstrings at the hip; vasti at the knee; triceps surae at the ankle (unverified)."""
 COCONTRACTION_GAIN = 0.3
 """Antagonist activation per unit of reflexive (servo) torque, relative to the agonist's."""
+FATIGUE_CAPACITY_SHARE = 0.5
+"""Share of fatigue that lowers torque capacity (the rest shows only in EMG amplitude)."""
 FATIGUE_RECOVERY_PER_S = 1.0 / 1800.0
 """Relative recovery rate of fatigue (1/s)."""
 METABOLIC_SCALE = 0.2
@@ -78,7 +80,7 @@ class EffortModel:
             co-contraction activation (2, 3).
         """
         n = tau.shape[0]
-        inv_cap = 1.0 / (self.capacity * (1.0 - self.fatigue)[:, None])  # (2, 3) 1/Nm
+        inv_cap = 1.0 / (self.capacity * (1.0 - FATIGUE_CAPACITY_SHARE * self.fatigue)[:, None])  # (2, 3) 1/Nm
         a_net = np.abs(tau) * inv_cap
         a = np.abs(tau_servo) * (COCONTRACTION_GAIN * inv_cap)
         a += a_net
