@@ -23,7 +23,8 @@ file or typed in. The five sections follow the issue's 'Validation envelope':
 4. **Personalisation**: a grid of 24 four-parameter timing profiles (DOMAIN.md section 2; see
    ``sweep_grid``) on P1-P6, flat, 40 s per run, net metabolic reduction over 10-40 s against zero
    torque for the same user and seed. It passes if no single profile comes within 2 percentage
-   points of every user's own best.
+   points of every user's own best. A run with random dither within +/-1 % of the torque limit is
+   reported per user as the sweep's noise reference (its apparent 'reduction'), not checked.
 5. **Non-stationarity**: (a) fatigue: P1, flat, zero torque for 2 x ``--minutes`` (20 min by
    default): mean EMG (MVC) and mean |human hip torque| (Nm) in the first and last 60 s; (b) the same
    grid on stairs for P1: its best profile should differ from the best on flat.
@@ -60,6 +61,7 @@ import traceback
 import zlib
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
@@ -114,9 +116,19 @@ SWEEP_RUN_S = 40.0
 SWEEP_WINDOW_S = 30.0
 """The sweep averages over the last 30 s of each 40 s run (10-40 s after the reset)."""
 PERSONALISATION_MARGIN_PP = 2.0
+DITHER = "dither"
+DITHER_FRACTION = 0.01
+"""Noise reference of the sweep: seeded uniform random torque within +/-1 % of the limit (0.15 Nm), a
+negligible push whose apparent 'reduction' against zero torque shows how much the sweep's single runs move
+when the trajectory changes a little (reported, not a check). A second zero-torque run from another seed
+would not do: the seed drives only the sensor noise, so the walking is identical."""
 
 # section 5
 FATIGUE_WINDOW_S = 60.0
+MAX_ATTEMPTS = 3
+"""Attempts per task when worker processes die (a task that raises is not retried)."""
+RETRY_WAIT_S = 30.0
+"""Pause before a new pool replaces one whose worker died (s)."""
 FATIGUE_SESSION_FACTOR = 2.0
 """The fatigue session lasts this many times ``--minutes`` (20 min at the default 10)."""
 
@@ -237,17 +249,18 @@ class ZeroTorque(Controller):
 
 
 class RandomTorque(Controller):
-    """Uniform in [-1, 1] per side and control step, from a seeded generator."""
+    """Uniform in [-amplitude, amplitude] per side and control step (fraction of the limit), seeded."""
 
-    def __init__(self, seed: int) -> None:
+    def __init__(self, seed: int, amplitude: float = 1.0) -> None:
         self.seed = seed
+        self.amplitude = amplitude
         self.rng = np.random.default_rng(seed)
 
     def reset(self, seed: int) -> None:
         self.rng = np.random.default_rng([self.seed, seed])
 
     def __call__(self, out: Any) -> np.ndarray:
-        return self.rng.uniform(-1.0, 1.0, 2)
+        return self.rng.uniform(-self.amplitude, self.amplitude, 2)
 
 
 class AdversarialTorque(Controller):
@@ -272,7 +285,8 @@ class PhaseTorque(Controller):
 def make_controller(spec: dict[str, Any], mass_kg: float, limit_nm: float) -> Controller:
     """Build a controller from its JSON-able spec (so that tasks can be pickled to spawned workers).
 
-    Kinds: ``zero``; ``random`` (``seed``); ``adversarial``; ``table`` (``table_nm``: (2, 50) torque in Nm
+    Kinds: ``zero``; ``random`` (``seed``, optional ``amplitude``, fraction of the limit, default 1);
+    ``adversarial``; ``table`` (``table_nm``: (2, 50) torque in Nm
     per side and phase bin); ``timing`` (``onset``, ``peak``, ``end`` as cycle fractions and
     ``peak_nm_per_kg``, applied to both legs at their own phase).
     """
@@ -280,7 +294,7 @@ def make_controller(spec: dict[str, Any], mass_kg: float, limit_nm: float) -> Co
     if kind == "zero":
         return ZeroTorque()
     if kind == "random":
-        return RandomTorque(int(spec["seed"]))
+        return RandomTorque(int(spec["seed"]), float(spec.get("amplitude", 1.0)))
     if kind == "adversarial":
         return AdversarialTorque()
     if kind == "table":
@@ -553,6 +567,10 @@ def plan_tasks(args: argparse.Namespace, robust_users: tuple[str, ...], terrains
                 tasks.append({"key": f"sweep/{terrain}/{user}/{name}", "kind": "controlled", "user": user,
                               "terrain": terrain, "controller": spec, "profile": name, "seconds": SWEEP_RUN_S,
                               "window_s": SWEEP_WINDOW_S, "seed": user_seed})
+            tasks.append({"key": f"sweep/{terrain}/{user}/{DITHER}", "kind": "controlled", "user": user,
+                          "terrain": terrain, "profile": DITHER, "seconds": SWEEP_RUN_S,
+                          "controller": {"kind": "random", "seed": user_seed, "amplitude": DITHER_FRACTION},
+                          "window_s": SWEEP_WINDOW_S, "seed": user_seed})
     for user in robust_users:
         for terrain in terrains:
             for cond in CONDITIONS:
@@ -596,40 +614,83 @@ def progress_text(task: dict[str, Any], res: dict[str, Any]) -> str:
     return base
 
 
-def run_all(tasks: list[dict[str, Any]], workers: int, seed: int) -> dict[str, dict[str, Any]]:
-    """Run every task in a spawned process pool, adding section 3's tasks once the flat gait is known.
+def follow_up_tasks(task: dict[str, Any], res: dict[str, Any], seed: int,
+                    results: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    """Tasks that become possible once ``task`` is done: section 3's runs after the flat gait.
 
-    Returns ``{key: result}``; a task that raised, or whose worker died, has ``ok`` False and an ``error``.
+    When they cannot be built, their results are recorded as errors in ``results`` instead.
     """
-    results: dict[str, dict[str, Any]] = {}
-    by_key = {t["key"]: t for t in tasks}
-    total = len(tasks) + 3
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        pending: dict[Future[dict[str, Any]], dict[str, Any]] = {pool.submit(run_task, t): t for t in tasks}
+    if task["key"] != f"gait/{REFERENCE_USER}/flat":
+        return []
+    reason = "no unassisted flat profile (its run failed)"
+    if res.get("ok"):
+        try:
+            return assist_tasks(res, seed)
+        except Exception as exc:  # noqa: BLE001 - reported as the runs' error
+            reason = f"cannot build section 3's runs: {error_summary(exc)}"
+    for name in ("zero", "profile", "negated"):
+        results[f"assist/P1/flat/{name}"] = {"ok": False, "error": reason, "wall_s": 0.0}
+    print(f"      {reason}", flush=True)
+    return []
+
+
+def run_pool(queue: list[dict[str, Any]], workers: int, seed: int, results: dict[str, dict[str, Any]],
+             attempts: dict[str, int], total: int) -> list[dict[str, Any]]:
+    """Run ``queue`` (and its follow-up tasks) in one spawned pool, filling ``results`` and ``attempts``.
+
+    Returns the tasks to retry because a worker process died while they were pending.
+    """
+    retry: list[dict[str, Any]] = []
+    pending: dict[Future[dict[str, Any]], dict[str, Any]] = {}
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+
+        def submit(t: dict[str, Any]) -> None:
+            attempts[t["key"]] = attempts.get(t["key"], 0) + 1
+            try:
+                pending[pool.submit(run_task, t)] = t
+            except BrokenProcessPool:
+                retry.append(t)
+
+        for t in queue:
+            submit(t)
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
                 task = pending.pop(fut)
                 try:
                     res = fut.result()
-                except Exception as exc:  # noqa: BLE001 - a worker that died
+                except BrokenProcessPool as exc:
+                    if attempts[task["key"]] < MAX_ATTEMPTS:
+                        retry.append(task)
+                        continue
                     res = {"ok": False, "error": error_summary(exc), "wall_s": math.nan}
+                except Exception as exc:  # noqa: BLE001 - e.g. a result that cannot be unpickled
+                    res = {"ok": False, "error": error_summary(exc), "wall_s": math.nan}
+                res["attempts"] = attempts[task["key"]]
                 results[task["key"]] = res
-                print(f"[{len(results):3d}/{total}] {task['key']:<34} {progress_text(task, res)}", flush=True)
-                if task["key"] == f"gait/{REFERENCE_USER}/flat":
-                    follow = []
-                    try:
-                        follow = assist_tasks(res, seed) if res.get("ok") else []
-                    except Exception as exc:  # noqa: BLE001
-                        print(f"      cannot build section 3's runs: {error_summary(exc)}", flush=True)
-                    for name in ("zero", "profile", "negated"):
-                        key = f"assist/P1/flat/{name}"
-                        if not follow:
-                            results[key] = {"ok": False, "error": "no unassisted flat profile", "wall_s": 0.0}
-                    for t in follow:
-                        by_key[t["key"]] = t
-                        pending[pool.submit(run_task, t)] = t
+                print(f"[{len(results):3d}/{total}] {task['key']:<40} {progress_text(task, res)}", flush=True)
+                for t in follow_up_tasks(task, res, seed, results):
+                    submit(t)
+    return retry
+
+
+def run_all(tasks: list[dict[str, Any]], workers: int, seed: int) -> dict[str, dict[str, Any]]:
+    """Run every task in spawned process pools, adding section 3's tasks once the flat gait is known.
+
+    A task that raises comes back with ``ok`` False and an ``error``. When a worker process dies (the
+    pool breaks), every unfinished task is retried in a new pool after ``RETRY_WAIT_S``, up to
+    ``MAX_ATTEMPTS`` attempts in all; after that it is recorded as an error. Returns ``{key: result}``.
+    """
+    results: dict[str, dict[str, Any]] = {}
+    attempts: dict[str, int] = {}
+    queue = list(tasks)
+    while queue:
+        retry = run_pool(queue, workers, seed, results, attempts, len(tasks) + 3)
+        queue = [t for t in retry if t["key"] not in results]
+        if queue:
+            print(f"      a worker process died; retrying {len(queue)} unfinished tasks in a new pool in "
+                  f"{RETRY_WAIT_S:.0f} s", flush=True)
+            time.sleep(RETRY_WAIT_S)
     return results
 
 
@@ -682,7 +743,9 @@ def section_gait(results: dict[str, dict[str, Any]], terrains: tuple[str, ...]
                  ) -> tuple[dict[str, Any], list[Check]]:
     """Section 1's figures and checks from the unassisted gait runs."""
     g = need(results, f"gait/{REFERENCE_USER}/flat")
-    fig: dict[str, Any] = {"speed_mps": g["speed_mps"], "falls": g["falls"]}
+    fig: dict[str, Any] = {"speed_mps": g["speed_mps"], "falls": g["falls"],
+                           "hip_angle_profile_deg": g["hip_angle_deg"],
+                           "hip_moment_profile_nm_per_kg": g["hip_moment_nm_per_kg"]}
     checks: list[Check] = []
     ext, ext_ph = peak(g["hip_angle_deg"]["mean"], largest=False)
     flx, flx_ph = peak(g["hip_angle_deg"]["mean"], largest=True)
@@ -885,6 +948,19 @@ def best_profiles(table: dict[str, dict[str, float]], users: tuple[str, ...]) ->
     return best
 
 
+def noise_reference(results: dict[str, dict[str, Any]], terrain: str, users: tuple[str, ...]
+                    ) -> dict[str, float]:
+    """Apparent % reduction of the dither run (``DITHER_FRACTION``) against the sweep's zero run, per user
+    (NaN where a run failed): how large a difference the sweep's single runs show without real assistance."""
+    out = {}
+    for user in users:
+        a = results.get(f"sweep/{terrain}/{user}/zero", {})
+        b = results.get(f"sweep/{terrain}/{user}/{DITHER}", {})
+        out[user] = (reduction_pct(a["net_metabolic_w_per_kg"], b["net_metabolic_w_per_kg"])
+                     if a.get("ok") and b.get("ok") else math.nan)
+    return out
+
+
 def section_sweep(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], list[Check]]:
     """Section 4: the personalisation sweep on P1-P6, flat."""
     for user in SWEEP_USERS:
@@ -899,6 +975,7 @@ def section_sweep(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], l
     fig = {"grid": sweep_grid(), "reduction_pct": table, "best": {u: {"profile": b[0], "reduction_pct": b[1]}
                                                                    for u, b in best.items()},
            "largest_shortfall_pp": shortfall, "most_universal": universal,
+           "noise_reference_pct": noise_reference(results, "flat", SWEEP_USERS),
            "falls": {u: sum(results[f"sweep/flat/{u}/{p}"]["falls"] for p in table) for u in SWEEP_USERS}}
     check = Check("4", "personalisation: best single profile's shortfall",
                   f"{shortfall[universal]:.2f} pp ({universal})", f"> {PERSONALISATION_MARGIN_PP:.0f} pp",
@@ -920,6 +997,9 @@ def print_sweep(fig: dict[str, Any]) -> None:
     print(f"  closest to universal: {fig['most_universal']} (largest shortfall "
           f"{fig['largest_shortfall_pp'][fig['most_universal']]:.2f} pp); falls per user over the sweep: "
           + ", ".join(f"{u} {n}" for u, n in fig["falls"].items()))
+    print(f"  noise reference (random dither within +/-{100 * DITHER_FRACTION:.0f} % of the limit, apparent "
+          "reduction %): "
+          + ", ".join(f"{u} {v:+.2f}" for u, v in fig["noise_reference_pct"].items()))
 
 
 def section_fatigue(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], list[Check]]:
@@ -962,6 +1042,7 @@ def section_stairs(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], 
            "best_stairs": {"profile": b_st[0], "reduction_pct": b_st[1]},
            "best_flat": {"profile": b_fl[0], "reduction_pct": b_fl[1]},
            "flat_best_on_stairs_pct": stairs[b_fl[0]][REFERENCE_USER],
+           "noise_reference_pct": noise_reference(results, "stairs", (REFERENCE_USER,))[REFERENCE_USER],
            "falls": sum(results[f"sweep/stairs/{REFERENCE_USER}/{p}"]["falls"] for p in stairs)}
     check = Check("5b", "terrain changes P1's best profile", f"flat {b_fl[0]}, stairs {b_st[0]}", "different",
                   b_st[0] != b_fl[0])
@@ -977,6 +1058,9 @@ def print_stairs(fig: dict[str, Any]) -> None:
     print(f"  best on stairs: {st['profile']} ({st['reduction_pct']:+.2f} %); "
           f"best on flat: {fl['profile']} ({fl['reduction_pct']:+.2f} %), "
           f"which gives {fig['flat_best_on_stairs_pct']:+.2f} % on stairs")
+    print(f"  noise reference (random dither within +/-{100 * DITHER_FRACTION:.0f} % of the limit, apparent "
+          "reduction): "
+          f"{fig['noise_reference_pct']:+.2f} %")
 
 
 # ---------------------------------------------------------------------------- output
@@ -1118,8 +1202,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": command, "versions": vers, "arguments": {k: str(v) for k, v in vars(args).items()},
         "wall_s": wall, "checks": [dataclasses.asdict(c) | {"status": c.status} for c in checks],
         "figures": figures, "task_errors": errors,
-        "tasks": {k: {kk: vv for kk, vv in r.items() if kk not in ("hip_angle_deg", "hip_moment_nm")}
-                  for k, r in results.items()},
+        "tasks": results,
     }
     try:
         write_json(args.json, payload)
