@@ -58,6 +58,8 @@ KNEE_REACH = 0.992
 """Hip-to-ankle distance at mid-stance as a fraction of the straight leg (about 10 deg knee flexion)."""
 SWING_CLEARANCE_M = (0.03, 0.07, 0.06, 0.04, 0.04)
 """Minimum sole clearance in swing, per gait mode (m)."""
+COBBLES_CLEARANCE_M = 0.05
+"""Minimum sole clearance in swing over cobblestones (m): people lift their feet higher on rough ground."""
 STAIR_CADENCE_SCALE = 0.78
 """Stair cadence relative to level cadence (about 90 vs 115 steps/min)."""
 SLOPE_CADENCE_SCALE = 0.95
@@ -384,7 +386,8 @@ class GaitPlanner:
             aq = _via_peak(phase, 0.62, 0.76, _ANKLE_PUSH_OFF_RAD, 0.0, _ANKLE_SWING_RAD, q1[2], stride)
         lift_off = self.stance_fraction
         if lift_off + 0.01 < phase < 0.92:
-            clearance = SWING_CLEARANCE_M[nxt.mode] * math.sin(math.pi * (phase - lift_off) / (0.94 - lift_off))
+            peak = COBBLES_CLEARANCE_M if self.terrain.span_at(nxt.x).segment.kind == "cobbles" else SWING_CLEARANCE_M[nxt.mode]
+            clearance = peak * math.sin(math.pi * (phase - lift_off) / (0.94 - lift_off))
             for _ in range(12):
                 if self._sole_gap(hip, pelvis_pitch, hq, kq, aq, side) >= clearance:
                     break
