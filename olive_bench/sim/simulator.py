@@ -65,10 +65,6 @@ class SafetyCounts:
     def as_dict(self) -> dict[str, int]:
         return {"action_clipped": self.action_clipped, "rate_limited": self.rate_limited, "rom_stop": self.rom_stop}
 
-    @property
-    def total(self) -> int:
-        return self.action_clipped + self.rate_limited + self.rom_stop
-
 
 @dataclasses.dataclass
 class StepOutput:
@@ -184,10 +180,6 @@ class ExoSimulator:
         """(2, 3) leg joint angles [side][hip, knee, ankle] (rad)."""
         return self.data.qpos[self.h.qpos_leg]
 
-    def _sensor(self, name: str, buf: np.ndarray | None = None) -> np.ndarray:
-        arr = self._buf if buf is None else buf
-        return arr[..., self.h.sensor_slices[name]]
-
     def _set_pose(self, q: np.ndarray, dq: np.ndarray, pelvis: np.ndarray, pelvis_vel: np.ndarray) -> None:
         d = self.data
         d.qpos[self.h.qpos_root] = pelvis
@@ -276,7 +268,6 @@ class ExoSimulator:
         ix = self._ix
         tau_servo = buf[:, ix["servo"]].reshape(n, 2, 3)
         omega = buf[:, ix["dq"]].reshape(n, 2, 3)
-        exo = buf[:, ix["exo"]]  # (n, 2)
         tau = tau_servo + ff
         mean = buf.mean(axis=0)
         rate, a_net, a_cc = self.effort.step(tau, tau_servo, omega, CONTROL_PERIOD_S)
