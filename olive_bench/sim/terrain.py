@@ -34,7 +34,6 @@ GAIT_MODES = ("level", "stairs_up", "stairs_down", "slope_up", "slope_down")
 """Gait modes of the simulated user; cobbles are walked in the level mode."""
 
 _LABEL_INTENT = {"flat": 0, "stairs_up": 1, "stairs_down": 1, "slope_up": 2, "slope_down": 2, "cobbles": 3}
-_LABEL_MODE = {"flat": 0, "stairs_up": 1, "stairs_down": 2, "slope_up": 3, "slope_down": 4, "cobbles": 0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -171,13 +170,6 @@ class Terrain:
         idx = np.arange(i0, max(i1, i0 + 1)) % self.xs.size
         return float(self.heights[side, idx].max())
 
-    def height_range(self, x0: float, x1: float, side: int) -> float:
-        """Spread max - min of the surface (m) under foot line ``side`` on [x0, x1]."""
-        i0 = int(np.floor(x0 / RESOLUTION_M))
-        i1 = int(np.ceil(x1 / RESOLUTION_M)) + 1
-        h = self.heights[side, np.arange(i0, max(i1, i0 + 1)) % self.xs.size]
-        return float(h.max() - h.min())
-
     def span_index_at(self, x: float) -> int:
         """Index into ``spans`` of the segment under ``x`` (m)."""
         return int(self._span_index[int((x % self.lap_m) / RESOLUTION_M) % self.xs.size])
@@ -194,11 +186,6 @@ class Terrain:
         """Index into ``INTENTS`` of the locomotion intent at ``x`` (m)."""
         return _LABEL_INTENT[self.span_at(x).label]
 
-    def mode_index_at(self, x: float) -> int:
-        """Index into ``GAIT_MODES`` of the gait mode used at ``x`` (m)."""
-        return _LABEL_MODE[self.span_at(x).label]
-
-    # ----------------------------------------------------------------- MuJoCo geometry
     def add_to_mjcf(self, root: object, x_from: float, x_to: float) -> None:
         """Add solids covering [x_from, x_to] (m) to an ``mjcf.RootElement``, repeating the lap."""
         base = float(self.heights.min()) - BASE_DEPTH_M
