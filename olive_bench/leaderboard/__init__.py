@@ -1,0 +1,1 @@
+"""Leaderboard entries: schema, build, validation and rendering."""
