@@ -139,20 +139,17 @@ def cmd_leaderboard(args: argparse.Namespace) -> int:
     if args.action == "build":
         from olive_bench.harness.runner import read_result
 
-        if not args.results:
-            raise SystemExit("olive-bench leaderboard build: --results FOLDER is required")
-        folder = Path(args.results)
-        files = sorted(folder.glob("*.json"))
+        files = sorted(Path(args.results).glob("*.json"))
         if not files:
-            raise SystemExit(f"olive-bench leaderboard build: no result files (*.json) in {folder}")
-        results = [read_result(f) for f in files]
-        name = args.protocol or results[0]["spec"]["protocol"]
-        protocol = _protocol_of(name, results)
-        out = Path(args.out or folder / "leaderboard.json")
-        build.build_leaderboard(results, protocol, out)
+            raise SystemExit(f"olive-bench leaderboard build: no result files (*.json) in {args.results}")
+        name = args.protocol or read_result(files[0])["spec"]["protocol"]
+        out = Path(args.out or Path(args.results) / "leaderboard.json")
+        build.build_leaderboard(args.results, name, out)
         print(f"wrote {out}")
     elif args.action == "validate":
-        build.validate(args.path)
+        from olive_bench.leaderboard.validation import validate
+
+        validate(args.path)
         print(f"{args.path}: valid")
     elif args.action == "show":
         print(render.summary_table(args.path))
@@ -160,18 +157,6 @@ def cmd_leaderboard(args: argparse.Namespace) -> int:
         for path in render.render(args.path, args.out or Path(args.path).parent):
             print(f"wrote {path}")
     return 0
-
-
-def _protocol_of(name: str, results: list[dict]) -> object:
-    """The protocol a set of results was run under (a shipped one, or one with changed fields)."""
-    from olive_bench.harness.protocol import Task, get_protocol
-
-    base = get_protocol(name.split("+", 1)[0])
-    spec = results[0]["spec"]
-    tasks = tuple(dict.fromkeys(Task(r["spec"]["env_id"], r["spec"]["user"], r["spec"]["terrain"]) for r in results))
-    return base.replace(name=name, tasks=tasks, sessions=spec["sessions"],
-                        session_walking_steps=spec["session_walking_steps"],
-                        seeds=1 + max(r["spec"]["seed_index"] for r in results))
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -273,7 +258,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted: finished runs are kept; run the same command again to resume", file=sys.stderr)
         return 130
-    except (ValueError, ImportError) as err:
+    except (ValueError, ImportError) as err:  # LeaderboardError, ResultError, CardError are ValueErrors
         print(f"olive-bench {args.command}: error: {err}", file=sys.stderr)
         return 2
 

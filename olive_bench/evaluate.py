@@ -74,11 +74,11 @@ def evaluate(protocol: Protocol, agents: tuple[str, ...] | list[str], results_di
     from olive_bench.leaderboard.render import render
 
     target = Path(out_dir if out_dir is not None else Path(results_dir) / "leaderboard") / protocol.name
-    target.mkdir(parents=True, exist_ok=True)
     board_path = target / "leaderboard.json"
-    build_leaderboard(results, protocol, board_path)
+    build_leaderboard(Path(results_dir) / protocol.name, protocol.name, board_path, agents=list(agents),
+                      env_ids=list(protocol.env_ids), seed_indices=list(range(protocol.seeds)))
     out["leaderboard"] = board_path
-    out["rendered"] = render(board_path, target)
+    out["rendered"] = list(render(board_path, target).values())
     return out
 
 

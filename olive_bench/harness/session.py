@@ -90,7 +90,7 @@ def run_session(env: Any, agent: Any, context: AgentContext, env_seed: int, agen
         t1 = clock()
         next_obs, reward, terminated, truncated, info = env.step(action)
         t2 = clock()
-        agent.observe(Transition(obs, np.asarray(action), float(reward), next_obs, bool(terminated), bool(truncated)))
+        agent.observe(Transition(obs, action, float(reward), next_obs, bool(terminated), bool(truncated)))
         t3 = clock()
         i = rec.row()
         buf["latency"][i] = (t1 - t0) + (t3 - t2)

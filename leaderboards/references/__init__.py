@@ -1,0 +1,1 @@
+"""Versioned, fixed score references of the leaderboards (JSON), shipped as package data."""
