@@ -68,6 +68,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from olive_bench.agents.profiles import smoothstep, timing_profile  # noqa: F401 - re-exported
+
 # ---------------------------------------------------------------------------- constants
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_JSON = REPO_ROOT / "benchmarks" / "results" / "validate_sim.json"
@@ -146,32 +148,6 @@ def task_seed(base: int, key: str) -> int:
 
 
 # ---------------------------------------------------------------------------- assistance profiles
-def smoothstep(x: np.ndarray) -> np.ndarray:
-    """The cubic 3x^2 - 2x^3 on [0, 1]: zero slope at both ends (Zhang et al. 2017's rise and fall)."""
-    return x * x * (3.0 - 2.0 * x)
-
-
-def timing_profile(phase: np.ndarray, onset: float, peak: float, end: float, peak_value: float) -> np.ndarray:
-    """The four-parameter profile of DOMAIN.md section 2 at ``phase`` (fraction of the gait cycle).
-
-    Zero outside [onset, end]; a cubic rise from onset to ``peak_value`` at ``peak`` and a cubic fall
-    back to zero at ``end``, both with zero slope at their ends. Times are fractions of the cycle and
-    may wrap through heel strike (onset 0.9, peak 0.1, end 0.3 covers late swing and early stance).
-    The unit of the result is that of ``peak_value`` (here Nm/kg; its sign selects flexion or extension).
-    """
-    rise = (peak - onset) % 1.0
-    total = (end - onset) % 1.0
-    if not 0.0 < rise < total:
-        raise ValueError(f"need onset < peak < end around the cycle; got {onset}, {peak}, {end}")
-    d = np.mod(np.asarray(phase, dtype=float) - onset, 1.0)
-    out = np.zeros_like(d)
-    up = d < rise
-    down = (d >= rise) & (d < total)
-    out[up] = peak_value * smoothstep(d[up] / rise)
-    out[down] = peak_value * (1.0 - smoothstep((d[down] - rise) / (total - rise)))
-    return out
-
-
 def sweep_grid() -> list[dict[str, Any]]:
     """The 24 timing profiles of sections 4 and 5b; times in fractions of the gait cycle, torque in Nm/kg.
 

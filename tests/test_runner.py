@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from olive_bench.harness import protocol as proto
@@ -127,9 +128,21 @@ def test_a_killed_sweep_keeps_finished_runs_and_resumes(tmp_path: Path) -> None:
     assert 1 <= len(finished) < 4, "the sweep should have been killed after its first run"
     for path in finished:
         assert read_result(path)["sessions"][0]["complete"]
-    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600, check=False)
     assert done.returncode == 0, done.stderr
     after = {p: p.stat().st_mtime_ns for p in folder.glob("*.json")}
     assert len(after) == 4
     assert all(after[p] == t for p, t in finished.items()), "finished runs must not be run again"
     assert not list(folder.glob(".*.tmp"))
+
+
+def test_the_session_recorder_grows_past_its_first_chunk() -> None:
+    from olive_bench.harness import session
+
+    rec = session._Recorder()
+    buf = rec.buf
+    for i in range(session._CHUNK * 2 + 5):
+        row = rec.row()
+        buf["metabolic"][row] = i
+    assert rec.n == session._CHUNK * 2 + 5
+    assert np.array_equal(rec.get("metabolic"), np.arange(rec.n, dtype=float))

@@ -101,8 +101,9 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
     draws a new session: EMG electrode gains, IMU biases and all sensor noise come from the seed.
 
     ## Episode End
-    ``terminated`` on a fall (pelvis far below or pitched far from the gait's reference, or trunk,
-    thigh or shank touching the ground; ``info["fall"]``). ``truncated`` by the registered time limit.
+    ``terminated`` on a fall (pelvis far below or pitched far from the gait's reference, or the trunk
+    or a thigh touching the ground; ``info["fall"]``). A shank grazing a stair nose is a stumble, not
+    a fall. ``truncated`` by the registered time limit.
 
     ## Arguments
     ``user`` (a name in ``envs/users``), ``terrain`` (a name in ``envs/terrains``), ``population`` (a

@@ -49,7 +49,8 @@ class _Recorder:
     def row(self) -> int:
         if self.n == self.cap:
             self.cap *= 2
-            self.buf = {k: np.concatenate([v, np.zeros_like(v)]) for k, v in self.buf.items()}
+            for k, v in self.buf.items():  # in place: callers may hold a reference to the dict
+                self.buf[k] = np.concatenate([v, np.zeros_like(v)])
         self.n += 1
         return self.n - 1
 

@@ -36,8 +36,8 @@ import hashlib
 import json
 import math
 import os
-from importlib import resources
 from collections.abc import Mapping
+from importlib import resources
 from pathlib import Path
 from typing import Any
 

@@ -324,7 +324,7 @@ def build_model(
         pelvis_body=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "pelvis"),
         foot_bodies=np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"foot_{s}") for s in SIDES]),
         foot_geoms=frozenset(gid(f"{p}_{s}") for p in ("heel", "ball") for s in SIDES),
-        body_geoms=frozenset([gid("trunk")] + [gid(f"{p}_{s}") for p in ("thigh", "shank") for s in SIDES]),
+        body_geoms=frozenset([gid("trunk")] + [gid(f"thigh_{s}") for s in SIDES]),
         sensor_slices=slices,
     )
     return model, handles

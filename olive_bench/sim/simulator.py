@@ -341,7 +341,10 @@ class ExoSimulator:
         mujoco.mj_forward(self.model, self.data)
 
     def _body_touches_ground(self) -> bool:
-        """Whether the trunk, a thigh or a shank touches the terrain."""
+        """Whether the trunk or a thigh touches the terrain.
+
+        A shank grazing a stair nose is a stumble the walker recovers from, not a fall; a real fall
+        also drops or pitches the pelvis, which the height and pitch criteria catch."""
         n = self.data.ncon
         return bool(n) and bool(self._is_body_geom[self.data.contact.geom[:n]].any())
 
