@@ -27,12 +27,12 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import gymnasium as gym  # noqa: E402
-import numpy as np  # noqa: E402
+import gymnasium as gym
+import numpy as np
 
-import olive_bench  # noqa: E402, F401
-from olive_bench.agents.base import AgentContext, Unassisted  # noqa: E402
-from olive_bench.harness.session import run_session  # noqa: E402
+import olive_bench  # noqa: F401
+from olive_bench.agents.base import AgentContext, Unassisted
+from olive_bench.harness.session import run_session
 
 ENV_ID = "olive_bench/HipExo-Flat-P1-v0"
 WALKING_STEPS = 200
