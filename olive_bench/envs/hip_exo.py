@@ -34,8 +34,8 @@ _OBS_HIGH = np.array([200.0] * 3 + [50.0] * 3 + [200.0] * 3 + [50.0] * 3 + [math
                      + [2000.0] * 2 + [1.0] * 4, dtype=np.float32)
 _OBS_LOW = np.concatenate([-_OBS_HIGH[:16], np.zeros(14, dtype=np.float32)])
 
-_ACC = [0, 1, 2, 6, 7, 8]
-_FORWARD_ACC = [0, 6]
+_ACC = np.array([0, 1, 2, 6, 7, 8])
+_FORWARD_ACC = np.array([0, 6])
 CONTEXT_MODES = ("none", "oracle")
 REWARD_TERMS = ("emg_decrease", "effort_proxy", "stability")
 DEFAULT_REWARD_WEIGHTS = (0.4, 0.3, 0.3)
@@ -51,6 +51,24 @@ _SMOOTHING_GAIN = 1.0 - math.exp(-CONTROL_PERIOD_S / SMOOTHING_S)
 HIP_RANGE_MEMORY_S = 1.5
 """Time constant over which the running hip range forgets old extremes (s)."""
 _RANGE_DECAY = 1.0 - math.exp(-CONTROL_PERIOD_S / HIP_RANGE_MEMORY_S)
+
+
+def _forward_acceleration(imu: np.ndarray) -> float:
+    """Mean forward acceleration (m/s^2) of both thigh accelerometers over the samples ``imu`` (n, 12)."""
+    forward = imu[:, _FORWARD_ACC]
+    return float(np.add.reduce(forward, axis=None)) / forward.size  # as forward.mean(), without its wrapper
+
+
+def _acceleration_variance(imu: np.ndarray) -> float:
+    """Variance over the samples of each thigh's accelerometer magnitude, averaged over both thighs
+    ((m/s^2)^2), from the samples ``imu`` (n, 12); the arithmetic of ``mag.var(axis=0).mean()``."""
+    acc = imu[:, _ACC].reshape(-1, 2, 3)
+    mag = np.sqrt(np.einsum("nsk,nsk->ns", acc, acc))  # (n, 2) accelerometer magnitudes
+    n = mag.shape[0]
+    dev = mag - np.add.reduce(mag, axis=0, keepdims=True) / n
+    dev *= dev
+    var_left, var_right = (np.add.reduce(dev, axis=0) / n).tolist()
+    return (var_left + var_right) / 2
 
 
 class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -175,7 +193,8 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,) (left, right hip torque fraction); got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
+        left, right = a.tolist()
+        if not (math.isfinite(left) and math.isfinite(right)):
             raise ValueError(f"action must be finite; got {a.tolist()}")
         out = self.sim.step(a)
         self._walking_steps += int(out.heel_strike.sum())
@@ -202,7 +221,7 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
     # ------------------------------------------------------------------ observation and reward
     def _observation(self, out: StepOutput) -> np.ndarray:
         obs = np.empty(30, dtype=np.float64)
-        obs[0:12] = out.imu.mean(axis=0)
+        obs[0:12] = np.add.reduce(out.imu, axis=0) / out.imu.shape[0]  # the mean of the 1 kHz samples
         obs[12:14] = out.hip_angle
         obs[14:16] = out.hip_velocity
         obs[16:24] = out.emg
@@ -210,15 +229,19 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         obs[26:30] = 0.0
         if self.context == "oracle":
             obs[26 + out.intent_index] = 1.0
-        if not np.isfinite(obs).all():
+        # a sum is finite only if every element is (a huge finite sum would merely take the slow path,
+        # which leaves finite elements unchanged)
+        if not math.isfinite(float(np.add.reduce(obs))):
             obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
-        return np.clip(obs, _OBS_LOW, _OBS_HIGH).astype(np.float32)
+        np.maximum(obs, _OBS_LOW, out=obs)  # as np.clip(obs, _OBS_LOW, _OBS_HIGH), without its wrapper
+        np.minimum(obs, _OBS_HIGH, out=obs)
+        return obs.astype(np.float32)
 
     def _init_reward_state(self, out: StepOutput) -> None:
         self._emg_bar = float(out.emg.mean())
         self._imu_var = 0.0
         self._emg_asym = 0.0
-        self._fwd_mean = float(out.imu[:, _FORWARD_ACC].mean())
+        self._fwd_mean = _forward_acceleration(out.imu)
         self._sway = 0.0
         self._hip_hi = out.hip_angle.tolist()
         self._hip_lo = out.hip_angle.tolist()
@@ -232,13 +255,11 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         self._emg_bar += k * ((left + right) / 8.0 - self._emg_bar)
         emg_term = 0.5 + 0.5 * math.tanh((emg_prev - self._emg_bar) / EMG_DELTA_SCALE)
         # effort proxy: IMU variance and contralateral load (EMG) asymmetry
-        acc = out.imu[:, _ACC].reshape(-1, 2, 3)
-        mag = np.sqrt(np.einsum("nsk,nsk->ns", acc, acc))  # (n, 2) accelerometer magnitudes
-        self._imu_var += k * (float(mag.var(axis=0).mean()) - self._imu_var)
+        self._imu_var += k * (_acceleration_variance(out.imu) - self._imu_var)
         self._emg_asym += k * (abs(left - right) / max(left + right, 1e-6) - self._emg_asym)
         effort = min(1.0, 0.5 * min(self._imu_var / IMU_VARIANCE_REF, 1.0) + 0.5 * self._emg_asym)
         # stability: CoM sway proxy and bilateral step asymmetry from the hip encoders
-        fwd = float(out.imu[:, _FORWARD_ACC].mean())
+        fwd = _forward_acceleration(out.imu)
         self._fwd_mean += k * (fwd - self._fwd_mean)
         self._sway += k * ((fwd - self._fwd_mean) ** 2 - self._sway)
         sway = min(1.0, math.sqrt(self._sway) / SWAY_REF)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -80,13 +81,18 @@ _TRUNK_LEAN_RAD = (0.0, 0.08, -0.03, 0.06, -0.04)
 _KNEE_PEAK_RAD = tuple(np.radians([62.0, 95.0, 85.0, 66.0, 60.0]))
 """Peak swing knee flexion per gait mode (DOMAIN.md section 1: level 59-65 deg, stairs about 90-100)."""
 _HIP_OVERSHOOT_RAD = np.radians(3.0)
-_SWING_START_RATE = np.array([4.0, 6.0, 2.0])
+_SWING_START_RATE = (4.0, 6.0, 2.0)
 """Largest joint rates (rad/s, hip, knee, ankle) carried from stance into the swing path."""
 """Late-swing hip flexion beyond the landing angle."""
 _ANKLE_SWING_RAD = np.radians(8.0)
 """Ankle dorsiflexion at mid-swing for toe clearance."""
 _ANKLE_PUSH_OFF_RAD = np.radians(-15.0)
 """Ankle plantarflexion at toe-off (DOMAIN.md section 1: -11 to -20 deg at 62-68 %)."""
+_ZERO3 = (0.0, 0.0, 0.0)
+_Joints = tuple[float, float, float]
+"""Hip, knee, ankle angles (rad) or rates of one leg."""
+_MAX_SETPOINT_RATE = 8.0
+"""Clip (rad per gait-clock second) of the set-point rates remembered as a swing's starting rates."""
 
 
 @dataclasses.dataclass
@@ -102,35 +108,63 @@ class Footfall:
 
 
 @dataclasses.dataclass
-class GaitTargets:
-    """Set-points for the end of the coming control period."""
+class SwingPath:
+    """One leg's swing as fixed when it begins: the footfall it leaves, the joint angles (rad) and
+    rates (rad/s per gait-clock second) it starts from, and its landing footfall and landing joint
+    angles (rad), which change when the landing is re-planned mid-swing."""
 
-    pelvis: np.ndarray
-    """(3,) pelvis reference x (m), z (m), pitch (rad)."""
-    pelvis_vel: np.ndarray
-    """(3,) its rate of change."""
-    q: np.ndarray
+    start: Footfall
+    q0: tuple[float, float, float]
+    v0: tuple[float, float, float]
+    q1: tuple[float, float, float]
+    landing: Footfall
+
+
+@dataclasses.dataclass(frozen=True)
+class GaitTargets:
+    """Set-points for the end of the coming control period.
+
+    Per-leg values are tuples of Python floats (or ints, bools), in (left, right) order: the simulator
+    reads them as scalars every control step, which is cheaper than indexing small NumPy arrays."""
+
+    pelvis: tuple[float, float, float]
+    """Pelvis reference x (m), z (m), pitch (rad)."""
+    pelvis_vel: tuple[float, float, float]
+    """Its rate of change."""
+    q: tuple[tuple[float, float, float], tuple[float, float, float]]
     """(2, 3) joint set-points [side][hip, knee, ankle] (rad)."""
-    dq: np.ndarray
+    dq: tuple[tuple[float, float, float], tuple[float, float, float]]
     """(2, 3) joint set-point rates (rad/s)."""
-    phase: np.ndarray
-    """(2,) gait phase of each leg in [0, 1), 0 at its heel strike."""
-    stance: np.ndarray
-    """(2,) bool, leg in stance."""
-    mode: np.ndarray
-    """(2,) gait mode index of each leg's current stride."""
-    heel_strike: np.ndarray
-    """(2,) bool, a heel strike happened in the coming control period."""
-    weight_share: np.ndarray
-    """(2,) planned share of body weight on each leg."""
-    cop: np.ndarray
-    """(2,) planned centre of pressure of each stance foot as a fraction of the way from heel to ball."""
+    phase: tuple[float, float]
+    """Gait phase of each leg in [0, 1), 0 at its heel strike."""
+    stance: tuple[bool, bool]
+    """Leg in stance."""
+    mode: tuple[int, int]
+    """Gait mode index of each leg's current stride."""
+    heel_strike: tuple[bool, bool]
+    """A heel strike happened in the coming control period."""
+    weight_share: tuple[float, float]
+    """Planned share of body weight on each leg."""
+    cop: tuple[float, float]
+    """Planned centre of pressure of each stance foot as a fraction of the way from heel to ball."""
 
 
 def rot(v: tuple[float, float], ang: float) -> tuple[float, float]:
     """Rotate a sagittal vector (x, z) by ``ang`` (rad, positive lifts the toe of a forward vector)."""
     c, s = math.cos(ang), math.sin(ang)
     return v[0] * c - v[1] * s, v[0] * s + v[1] * c
+
+
+def rot_pair(a: tuple[float, float], b: tuple[float, float], ang: float
+             ) -> tuple[tuple[float, float], tuple[float, float]]:
+    """``rot(a, ang)`` and ``rot(b, ang)`` with one cosine and one sine (the same values as two calls)."""
+    c, s = math.cos(ang), math.sin(ang)
+    return (a[0] * c - a[1] * s, a[0] * s + a[1] * c), (b[0] * c - b[1] * s, b[0] * s + b[1] * c)
+
+
+def _rates(now: Sequence[float], before: Sequence[float], dt: float) -> tuple[float, float, float]:
+    """Rates of change (unit/s) of three values from ``before`` to ``now`` over ``dt`` (s)."""
+    return (now[0] - before[0]) / dt, (now[1] - before[1]) / dt, (now[2] - before[2]) / dt
 
 
 def smooth5(u: float) -> float:
@@ -187,10 +221,15 @@ class GaitPlanner:
         self._z_ref = 0.0
         self._pitch = math.nan
         self._x_offset = 0.0
-        self._prev: GaitTargets | None = None
-        self._swing: list[tuple[Footfall, np.ndarray, np.ndarray, np.ndarray, Footfall] | None] = [None, None]
-        self._last_q = np.zeros((2, 3))
-        self._last_dq = np.zeros((2, 3))
+        self._prev_q: tuple[tuple[float, float, float], ...] | None = None
+        """Joint set-points (rad) of the previous control step; None right after a reset."""
+        self._prev_pelvis: list[float] = [0.0, 0.0, 0.0]
+        """Pelvis reference (m, m, rad) of the previous control step."""
+        self._swing: list[SwingPath | None] = [None, None]
+        self._last_q: list[tuple[float, float, float]] = [_ZERO3, _ZERO3]
+        """Joint set-points (rad) of the previous control step, per side."""
+        self._rate_source: tuple[list[_Joints], tuple[_Joints, ...], float] | None = None
+        """The last two set-points (2, 3) (rad) and the gait-clock time (s) between them, for _last_rates."""
 
     # ------------------------------------------------------------------ footfall planning
     def _step_duration(self, mode: int, side: int) -> float:
@@ -265,24 +304,23 @@ class GaitPlanner:
         zr, pr = self._foot_pose_on_ground(x0 + 0.5 * L, 1)
         self.footfalls.append(Footfall(-self._step_duration(0, 0), x0 - 0.5 * L, zl, pl, 0, 0))
         self.footfalls.append(Footfall(0.0, x0 + 0.5 * L, zr, pr, 1, 0))
-        self._prev = None
+        self._prev_q = None
         self._z_ref = math.nan
         self._pitch = math.nan
         self._x_offset = 0.0
         self._swing = [None, None]
-        self._last_q = np.zeros((2, 3))
-        self._last_dq = np.zeros((2, 3))
+        self._last_q = [_ZERO3, _ZERO3]
+        self._rate_source = None
         self._ensure(0.0)
         targets = self.targets(0.0, 0.01)
-        self._prev = None
+        self._prev_q = None
         return targets
 
     def shift(self, dx: float) -> None:
         """Move every planned footfall by ``dx`` (m): the walker was moved back by one lap."""
         for f in self.footfalls:
             f.x += dx
-        if self._prev is not None:
-            self._prev.pelvis[0] += dx
+        self._prev_pelvis[0] += dx
 
     def _ensure(self, t: float) -> None:
         while self.footfalls[-1].t < t + 2.0 * self.level_step_s / STAIR_CADENCE_SCALE:
@@ -311,24 +349,22 @@ class GaitPlanner:
         """Ankle (x, z), foot pitch and centre of pressure (heel 0 to ball 1) of a stance foot at ``phase``."""
         beta = self.stance_fraction
         load_end, heel_off = 0.08, beta - 0.22
-        hx, hz = rot(self.heel, f.pitch)
-        heel_pt = (f.x + hx, f.z + hz)
-        bx, bz = rot(self.ball, f.pitch)
-        ball_pt = (f.x + bx, f.z + bz)
-        if phase < load_end and f.mode in _STAIR_MODES:  # forefoot strike: heel lowers about the ball
-            p = f.pitch - FOREFOOT_PITCH_RAD * (1.0 - smooth5(phase / load_end))
-            vx, vz = rot(self.ball, p)
-            return ball_pt[0] - vx, ball_pt[1] - vz, p, 1.0
-        if phase < load_end:  # heel rocker: from the landing pitch down to foot-flat, about the heel
+        if load_end <= phase < heel_off:  # foot flat
+            return f.x, f.z, f.pitch, (phase - load_end) / (heel_off - load_end)
+        if phase < load_end and f.mode not in _STAIR_MODES:  # heel rocker: landing pitch to foot-flat
+            hx, hz = rot(self.heel, f.pitch)
             p = f.pitch + LANDING_PITCH_RAD * (1.0 - smooth5(phase / load_end))
             vx, vz = rot(self.heel, p)
-            return heel_pt[0] - vx, heel_pt[1] - vz, p, 0.0
-        if phase < heel_off:
-            return f.x, f.z, f.pitch, (phase - load_end) / (heel_off - load_end)
-        u = smooth5((phase - heel_off) / (beta - heel_off))
-        p = f.pitch + (TOE_OFF_PITCH_RAD - f.pitch) * u
+            return (f.x + hx) - vx, (f.z + hz) - vz, p, 0.0
+        # the foot turns about the ball: forefoot strike on stairs (the heel lowers), or heel-off to toe-off
+        bx, bz = rot(self.ball, f.pitch)
+        if phase < load_end:
+            p = f.pitch - FOREFOOT_PITCH_RAD * (1.0 - smooth5(phase / load_end))
+        else:
+            u = smooth5((phase - heel_off) / (beta - heel_off))
+            p = f.pitch + (TOE_OFF_PITCH_RAD - f.pitch) * u
         vx, vz = rot(self.ball, p)
-        return ball_pt[0] - vx, ball_pt[1] - vz, p, 1.0
+        return (f.x + bx) - vx, (f.z + bz) - vz, p, 1.0
 
     def _hip_height(self, x_hip: float, feet: list[tuple[float, float]]) -> float:
         """Highest hip (m) that the stance ankles ``feet`` reach with the knee at ``KNEE_REACH``."""
@@ -339,8 +375,8 @@ class GaitPlanner:
             z = min(z, az + math.sqrt(max(reach * reach - dx * dx, 0.25 * reach * reach)))
         return z
 
-    def _landing_joints(self, nxt: Footfall) -> np.ndarray:
-        """(3,) joint angles at the heel strike of ``nxt``, with the hip where it will be then."""
+    def _landing_joints(self, nxt: Footfall) -> tuple[float, float, float]:
+        """Joint angles (rad) at the heel strike of ``nxt``, with the hip where it will be then."""
         i = self.footfalls.index(nxt)
         other = self.footfalls[i - 1]
         after = self._next_same_side(i - 1)
@@ -349,15 +385,15 @@ class GaitPlanner:
         oph = (nxt.t - other.t) / (after.t - other.t)
         ox, oz, _, _ = self._stance_foot(other, min(oph, self.stance_fraction - 1e-6), other.side)
         z_hip = self._hip_height(x_hip, [(ax, az), (ox, oz)])
-        return np.array(self._ik((x_hip, z_hip), (ax, az), p, self._pitch_ref(nxt.mode)))
+        return self._ik((x_hip, z_hip), (ax, az), p, self._pitch_ref(nxt.mode))
 
     @staticmethod
     def _pitch_ref(mode: int) -> float:
         return PELVIS_TILT_RAD + _TRUNK_LEAN_RAD[mode]
 
     def _swing_joints(self, side: int, f: Footfall, nxt: Footfall, phase: float, hip: tuple[float, float],
-                      pelvis_pitch: float) -> np.ndarray:
-        """(3,) joint set-points from pre-swing to landing: a joint-space path in gait phase.
+                      pelvis_pitch: float) -> tuple[float, float, float]:
+        """Hip, knee and ankle set-points (rad) from pre-swing to landing: a joint-space path in gait phase.
 
         From the stance pose at ``PRESWING_START`` (about the other foot's heel strike) the knee flexes
         to its peak at 72 % of the cycle, the ankle plantarflexes for push-off then dorsiflexes for
@@ -365,16 +401,16 @@ class GaitPlanner:
         pose of the next footfall. Wherever a sole point would come closer to the surface than the
         mode's clearance, hip and knee flex further.
         """
-        cache = self._swing[side]
-        if cache is None or cache[0] is not f or cache[4] is not nxt:
+        path = self._swing[side]
+        if path is None or path.start is not f or path.landing is not nxt:
             q1 = self._landing_joints(nxt)
-            if cache is not None and cache[0] is f:  # the landing moved mid-swing: keep the start
-                cache = (f, cache[1], cache[2], q1, nxt)
+            if path is not None and path.start is f:  # the landing moved mid-swing: keep the start
+                path = SwingPath(f, path.q0, path.v0, q1, nxt)
             else:
-                cache = (f, self._last_q[side].copy(), np.clip(self._last_dq[side], -_SWING_START_RATE, _SWING_START_RATE),
-                     q1, nxt)
-            self._swing[side] = cache
-        _, q0, v0, q1, _ = cache
+                v0 = tuple(min(max(v, -r), r) for v, r in zip(self._last_rates(side), _SWING_START_RATE))
+                path = SwingPath(f, self._last_q[side], v0, q1, nxt)  # type: ignore[arg-type]
+            self._swing[side] = path
+        q0, v0, q1 = path.q0, path.v0, path.q1
         stride = nxt.t - f.t
         p0 = self._preswing_start
         hq = _via_peak(phase, p0, self._hip_peak_phase, q0[0], v0[0], q1[0] + _HIP_OVERSHOOT_RAD, q1[0], stride)
@@ -393,7 +429,7 @@ class GaitPlanner:
                     break
                 hq += 0.02
                 kq += 0.04
-        return np.array([hq, kq, aq])
+        return hq, kq, aq
 
     def _stair_swing_foot(self, side: int, f: Footfall, nxt: Footfall, phase: float) -> tuple[float, float, float]:
         """Ankle (x, z) and foot pitch of a foot stepping from one tread to another.
@@ -434,8 +470,7 @@ class GaitPlanner:
         az = hip[1] - lt * math.cos(thigh) - ls * math.cos(shank)
         pitch = aq + shank
         gap = math.inf
-        for pt in (self.heel, self.ball):
-            px, pz = rot(pt, pitch)
+        for px, pz in rot_pair(self.heel, self.ball, pitch):
             gap = min(gap, az + pz - self.terrain.height(ax + px, side))
         return gap
 
@@ -481,7 +516,7 @@ class GaitPlanner:
         self._ensure(f.t)
 
     def targets(self, t: float, dt: float, dt_real: float | None = None,
-                actual_ankle_x: np.ndarray | None = None) -> GaitTargets:
+                actual_ankle_x: Sequence[float] | None = None) -> GaitTargets:
         """Set-points for gait-clock time ``t + dt`` (s), and the gait events between ``t`` and ``t + dt``.
 
         The gait clock may run faster or slower than real time (``dt`` against ``dt_real``, the real
@@ -489,27 +524,35 @@ class GaitPlanner:
         ``actual_ankle_x`` (2,) (m), where the ankles really are: a foot that lands away from its plan
         moves the plan (people place their next step from where their foot is, not where it was meant
         to be).
+
+        Per-leg values are Python floats until the returned ``GaitTargets`` is built: this runs every
+        control step, and scalar arithmetic on two legs is much cheaper than NumPy calls on (2,) arrays.
         """
         dt_real = dt if dt_real is None else dt_real
         self._ensure(t + dt)
         tt = t + dt
+        leg_i = [self._leg_index(tt, 0), self._leg_index(tt, 1)]
         if actual_ankle_x is not None:
+            replanned = False
             for side in (0, 1):
-                i = self._leg_index(tt, side)
+                i = self._leg_index(tt, side) if replanned else leg_i[side]
                 if t < self.footfalls[i].t <= tt:
                     before = self._pelvis_x(tt)
                     self._reanchor(i, float(actual_ankle_x[side]), 0.0)
                     self._x_offset += before - self._pelvis_x(tt)  # no jump in the pelvis reference
+                    replanned = True  # footfalls after i (and old ones) may have changed: look up again
+            if replanned:
+                leg_i = [self._leg_index(tt, 0), self._leg_index(tt, 1)]
         beta = self.stance_fraction
-        phase = np.zeros(2)
-        stance = np.zeros(2, dtype=bool)
-        mode = np.zeros(2, dtype=np.int64)
-        strike = np.zeros(2, dtype=bool)
-        cop = np.zeros(2)
+        phase = [0.0, 0.0]
+        stance = [False, False]
+        mode = [0, 0]
+        strike = [False, False]
+        cop = [0.0, 0.0]
         feet: list[tuple[float, float, float] | None] = [None, None]
         legs: list[tuple[Footfall, Footfall]] = []
         for side in (0, 1):
-            i = self._leg_index(tt, side)
+            i = leg_i[side]
             f = self.footfalls[i]
             nxt = self._next_same_side(i)
             legs.append((f, nxt))
@@ -556,7 +599,7 @@ class GaitPlanner:
         self._pitch += (1.0 - math.exp(-dt_real / PITCH_TIME_CONSTANT_S)) * (target_pitch - self._pitch)
         pitch_ref = self._pitch
         hip = (x_ref, self._z_ref)
-        q = np.zeros((2, 3))
+        q: list[tuple[float, float, float]] = [_ZERO3, _ZERO3]
         for side in (0, 1):
             ft = feet[side]
             if ft is not None and phase[side] < self._preswing_start:
@@ -564,37 +607,49 @@ class GaitPlanner:
                 self._swing[side] = None
             else:
                 f, nxt = legs[side]
-                if nxt.mode in (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("stairs_down")):
+                if nxt.mode in _STAIR_MODES:
                     ax, az, p = self._stair_swing_foot(side, f, nxt, phase[side])
                     q[side] = self._ik(hip, (ax, az), p, pitch_ref)
                 else:
                     q[side] = self._swing_joints(side, f, nxt, phase[side], hip, pitch_ref)
-        self._last_q = q.copy()
-        if self._prev is not None:
-            self._last_dq = np.clip((q - self._prev.q) / dt, -8.0, 8.0)  # per gait-clock second
+        prev_q = self._prev_q
+        if prev_q is not None:  # the rates are only worked out when a swing starts (_last_rates)
+            self._rate_source = (q, prev_q, dt)
+        self._last_q = q
 
         # weight share: transfer to the leading leg over double support
-        share = stance.astype(float)
-        if stance.all():
+        share = [1.0 if st else 0.0 for st in stance]
+        if stance[0] and stance[1]:
             lead = 0 if phase[0] < phase[1] else 1
             ds = max(beta - 0.5, 0.05)
             w = min(phase[lead] / ds, 1.0)
             share[lead], share[1 - lead] = w, 1.0 - w
 
-        pelvis = np.array([x_ref, self._z_ref, pitch_ref])
-        if self._prev is None:
-            dq = np.zeros((2, 3))
-            dp = np.array([(self._pelvis_x(tt + 0.01) - self._pelvis_x(tt)) / 0.01, 0.0, 0.0])
+        pelvis = (x_ref, self._z_ref, pitch_ref)
+        if prev_q is None:
+            dq = (_ZERO3, _ZERO3)
+            dp = ((self._pelvis_x(tt + 0.01) - self._pelvis_x(tt)) / 0.01, 0.0, 0.0)
         else:
-            dq = (q - self._prev.q) / dt_real
-            dp = (pelvis - self._prev.pelvis) / dt_real
-        out = GaitTargets(pelvis, dp, q, dq, phase % 1.0, stance, mode, strike, share, cop)
-        self._prev = out
-        return out
+            dq = tuple(_rates(q[s], prev_q[s], dt_real) for s in (0, 1))
+            dp = _rates(pelvis, self._prev_pelvis, dt_real)
+        self._prev_q = q_out = (q[0], q[1])
+        self._prev_pelvis = list(pelvis)
+        return GaitTargets(pelvis, dp, q_out, dq, (phase[0] % 1.0, phase[1] % 1.0), (stance[0], stance[1]),
+                           (mode[0], mode[1]), (strike[0], strike[1]), (share[0], share[1]), (cop[0], cop[1]))
+
+    def _last_rates(self, side: int) -> tuple[float, float, float]:
+        """Rates of ``side``'s set-points over the last control step (rad per gait-clock second), clipped
+        to +/- ``_MAX_SETPOINT_RATE``; zero until two steps have been planned since the reset."""
+        if self._rate_source is None:
+            return _ZERO3
+        q, q_prev_all, dt = self._rate_source
+        q1, q_prev, lim = q[side], q_prev_all[side], _MAX_SETPOINT_RATE
+        return (min(max((q1[0] - q_prev[0]) / dt, -lim), lim), min(max((q1[1] - q_prev[1]) / dt, -lim), lim),
+                min(max((q1[2] - q_prev[2]) / dt, -lim), lim))
 
     # ------------------------------------------------------------------ feedforward
-    def support_torques(self, targets: GaitTargets, q: np.ndarray, pelvis: np.ndarray, push: float, lift: float
-                        ) -> np.ndarray:
+    def support_torques(self, targets: GaitTargets, q: Sequence[Sequence[float]], pelvis: Sequence[float],
+                        push: float, lift: float) -> list[list[float]]:
         """(2, 3) joint torques (Nm) that hold body weight through the stance legs (J^T F, planar).
 
         Computed in the body's actual configuration (joint angles ``q`` (2, 3), pelvis x, z, pitch),
@@ -603,10 +658,11 @@ class GaitPlanner:
         """
         lt, ls = self.dims.thigh_m, self.dims.shank_m
         hip_x, hip_z = float(pelvis[0]), float(pelvis[1])
-        out = np.zeros((2, 3))
+        out = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
         weight = self.total_mass_kg * GRAVITY_MPS2
+        shares, cops = targets.weight_share, targets.cop
         for side in (0, 1):
-            w = targets.weight_share[side]
+            w = shares[side]
             if w <= 0.0:
                 continue
             hq, kq, aq = q[side]
@@ -614,9 +670,8 @@ class GaitPlanner:
             shank = thigh - kq
             knee_x, knee_z = hip_x + lt * math.sin(thigh), hip_z - lt * math.cos(thigh)
             ankle_x, ankle_z = knee_x + ls * math.sin(shank), knee_z - ls * math.cos(shank)
-            hx, hz = rot(self.heel, aq + shank)
-            bx, bz = rot(self.ball, aq + shank)
-            c = targets.cop[side]
+            (hx, hz), (bx, bz) = rot_pair(self.heel, self.ball, aq + shank)
+            c = cops[side]
             px, pz = ankle_x + hx + c * (bx - hx), ankle_z + hz + c * (bz - hz)
             fz = w * (weight + lift)
             # the ground reaction points from the centre of pressure towards the hip (inverted pendulum)
@@ -624,8 +679,14 @@ class GaitPlanner:
             m_hip = (pz - hip_z) * fx - (px - hip_x) * fz
             m_knee = (pz - knee_z) * fx - (px - knee_x) * fz
             m_ankle = (pz - ankle_z) * fx - (px - ankle_x) * fz
-            out[side] = (m_hip, -m_knee, m_ankle)
+            out[side] = [m_hip, -m_knee, m_ankle]
         return out
+
+
+def phase_bins(phase: Sequence[float]) -> tuple[int, int]:
+    """Index (0 to ``PHASE_BINS - 1``) of the phase bin of each leg's gait phase (2,) in [0, 1)."""
+    last = PHASE_BINS - 1
+    return min(int(phase[0] * PHASE_BINS), last), min(int(phase[1] * PHASE_BINS), last)
 
 
 class MotorMemory:
@@ -655,22 +716,25 @@ class MotorMemory:
         self.lift[:] = other.lift
         self.expected_exo[:] = other.expected_exo
 
-    def feedforward(self, mode: np.ndarray, phase: np.ndarray) -> np.ndarray:
-        """(2, 3) learned torques (Nm) at the legs' current mode and phase."""
-        b = np.minimum((phase * PHASE_BINS).astype(np.int64), PHASE_BINS - 1)
-        out = self.base[mode, (0, 1), :, b].copy()
-        out[:, 0] -= self.expected_exo[mode, (0, 1), b]
+    def feedforward(self, mode: Sequence[int], phase: Sequence[float]) -> list[list[float]]:
+        """(2, 3) learned torques (Nm) at the legs' current mode (2,) and phase (2,)."""
+        out = []
+        for side, (m, b) in enumerate(zip(mode, phase_bins(phase))):
+            hip, knee, ankle = self.base[m, side, :, b].tolist()
+            out.append([hip - float(self.expected_exo[m, side, b]), knee, ankle])
         return out
 
-    def adapt(self, mode: np.ndarray, phase: np.ndarray, exo: np.ndarray) -> None:
+    def adapt(self, mode: Sequence[int], phase: Sequence[float], exo: Sequence[float]) -> None:
         """Learn to expect the mean assistance ``exo`` (2,) (Nm) felt in one control period."""
-        b = np.minimum((phase * PHASE_BINS).astype(np.int64), PHASE_BINS - 1)
-        surprise = exo - self.expected_exo[mode, (0, 1), b]
         # about two visits per bin per stride: half the per-stride rate each visit
-        self.expected_exo[mode, (0, 1), b] += 0.5 * self.adaptation_rate * surprise
+        gain = 0.5 * self.adaptation_rate
+        expected = self.expected_exo
+        for side, (m, b) in enumerate(zip(mode, phase_bins(phase))):
+            felt = expected[m, side, b]
+            expected[m, side, b] = felt + gain * (exo[side] - felt)
 
-    def practise(self, mode: np.ndarray, phase: np.ndarray, servo: np.ndarray, guide_push: float, guide_lift: float,
-                 guide_pitch: float, weight_share: np.ndarray, rate: float) -> None:
+    def practise(self, mode: Sequence[int], phase: Sequence[float], servo: np.ndarray, guide_push: float,
+                 guide_lift: float, guide_pitch: float, weight_share: Sequence[float], rate: float) -> None:
         """Fold the mean servo torque (2, 3) (Nm) into the habitual pattern at learning ``rate``.
 
         ``guide_push`` and ``guide_lift`` are the pelvis guide's mean forward and upward force (N): the
@@ -679,6 +743,7 @@ class MotorMemory:
         the stance hips learn to produce it themselves, in proportion to ``weight_share`` (2,), as a
         flexion torque of the stance hip tilts the pelvis forward.
         """
+        mode, phase, weight_share = np.asarray(mode), np.asarray(phase), np.asarray(weight_share)
         servo = servo.copy()
         servo[:, 0] += weight_share * guide_pitch
         b = np.minimum((phase * PHASE_BINS).astype(np.int64), PHASE_BINS - 1)

@@ -57,6 +57,7 @@ class EffortModel:
     def __init__(self, mass_kg: float, strength: tuple[float, float], fatigue_rate_per_hour: float) -> None:
         self.mass_kg = mass_kg
         self.capacity = np.outer(np.asarray(strength), CAPACITY_NM_PER_KG * mass_kg)  # (2, 3) Nm
+        self._capacity_rows: list[list[float]] = self.capacity.tolist()
         self.muscle_kg = MUSCLE_MASS_FRACTION * mass_kg  # (3,)
         self.fatigue_rate_per_hour = fatigue_rate_per_hour
         self.fatigue = np.zeros(2)
@@ -80,20 +81,30 @@ class EffortModel:
             co-contraction activation (2, 3).
         """
         n = tau.shape[0]
-        inv_cap = 1.0 / (self.capacity * (1.0 - FATIGUE_CAPACITY_SHARE * self.fatigue)[:, None])  # (2, 3) 1/Nm
-        a_net = np.abs(tau) * inv_cap
-        a = np.abs(tau_servo) * (COCONTRACTION_GAIN * inv_cap)
+        add = np.add.reduce  # the reductions of ndarray.sum / .mean without their Python wrappers
+        fat0, fat1 = self.fatigue.tolist()
+        # (2, 3) inverse capacities (1/Nm), lowered by fatigue, in scalar arithmetic (six values)
+        inv_cap = [[1.0 / (c * (1.0 - FATIGUE_CAPACITY_SHARE * f)) for c in row]
+                   for row, f in zip(self._capacity_rows, (fat0, fat1))]
+        a_net = np.abs(tau) * np.array(inv_cap)
+        a = np.abs(tau_servo) * np.array([[COCONTRACTION_GAIN * x for x in row] for row in inv_cap])
         a += a_net
         np.minimum(a, 1.5, out=a)
-        cubes = (a * a * a).reshape(-1, 3).sum(axis=0)  # a ** ACTIVATION_EXPONENT, summed over steps and sides
+        cubes = add((a * a * a).reshape(-1, 3), axis=0)  # a ** ACTIVATION_EXPONENT, summed over steps, sides
         heat = HEAT_W_PER_KG_MUSCLE * float(cubes @ self.muscle_kg)
         power = (tau * omega).reshape(-1, 3)
-        positive = float(np.maximum(power, 0.0).sum(axis=0) @ _INV_ETA_POSITIVE)
-        negative = float(np.minimum(power, 0.0).sum())
+        positive = float(add(np.maximum(power, 0.0), axis=0) @ _INV_ETA_POSITIVE)
+        negative = float(add(np.minimum(power, 0.0), axis=None))
         rate = BASAL_W_PER_KG + METABOLIC_SCALE * (heat + positive - negative / ETA_NEGATIVE) / (n * self.mass_kg)
-        mean_a = a.sum(axis=0) / n  # (2, 3)
-        mean_net = a_net.sum(axis=0) / n
-        load = mean_a.mean(axis=1) / self._ref_activation
-        self.fatigue += dt * (self.fatigue_rate_per_hour / 3600.0 * load - FATIGUE_RECOVERY_PER_S * self.fatigue * 0.1)
-        np.clip(self.fatigue, 0.0, 0.6, out=self.fatigue)
+        mean_a = add(a, axis=0) / n  # (2, 3)
+        mean_net = add(a_net, axis=0) / n
+        load0, load1 = (add(mean_a, axis=1) / 3 / self._ref_activation).tolist()  # mean over joints, per side
+        self.fatigue[0] = self._next_fatigue(fat0, load0, dt)
+        self.fatigue[1] = self._next_fatigue(fat1, load1, dt)
         return rate, mean_net, mean_a - mean_net
+
+    def _next_fatigue(self, fatigue: float, load: float, dt: float) -> float:
+        """One side's fatigue after ``dt`` (s) at relative activation ``load``, kept on [0, 0.6]."""
+        rise = self.fatigue_rate_per_hour / 3600.0 * load
+        f = fatigue + dt * (rise - FATIGUE_RECOVERY_PER_S * fatigue * 0.1)
+        return min(max(f, 0.0), 0.6)

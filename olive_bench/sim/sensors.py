@@ -39,10 +39,8 @@ _MIX_AGONIST = np.array([
     [0.0, 0.0, 1.0, 0.0],   # vastus lateralis: knee extensor
 ])
 _MIX_COCONTRACTION = np.array([[0.5, 0.0], [0.3, 0.3], [0.3, 0.3], [0.0, 0.5]])
-_AGONIST_JOINT = np.array([0, 0, 1, 1])
-"""Joint (hip 0, knee 1) of each agonist column."""
-_FLEXOR_COLUMN = np.array([False, True, False, True])
-"""Whether each agonist column is a flexor (active when the joint's torque is positive)."""
+_MIX_AGONIST_T = _MIX_AGONIST.T
+_MIX_COCONTRACTION_T = _MIX_COCONTRACTION.T
 
 IMU_ACC_NOISE = 0.08
 """Accelerometer white noise per 1 kHz sample (m/s^2)."""
@@ -56,55 +54,90 @@ ENCODER_VEL_NOISE = 0.01
 VIBRATION_NOISE_N = 0.2
 
 
+def _quantise(x: float, step: float) -> float:
+    """``x`` rounded to a multiple of ``step`` (ties to even, as ``np.round``); non-finite ``x`` unchanged."""
+    return round(x / step) * step if math.isfinite(x) else x
+
+
 class EmgSynthesizer:
-    """Eight-channel surface EMG envelope from joint-level activations."""
+    """Eight-channel surface EMG envelope from joint-level activations.
+
+    The per-channel state is kept in Python lists of floats: with eight channels, scalar arithmetic is
+    cheaper than NumPy calls on (8,) arrays, and gives the same values (only the exponential is taken
+    from NumPy, whose vectorised ``exp`` may differ from ``math.exp`` in the last bit).
+    """
 
     def __init__(self, noise_scale: float, gain_sd: float, drift_per_min: float) -> None:
         self.noise_scale = noise_scale
         self.gain_sd = gain_sd
         self.drift_per_min = drift_per_min
-        self.activation = np.zeros(8)
-        self._delay = np.zeros((EMG_DELAY_STEPS, 8))
-        self.gain = np.ones(8)
-        self.drift = np.zeros(8)
-        self._noise = np.zeros(8)
+        self.activation = [0.0] * 8
+        """(8,) muscle activations (fraction of MVC)."""
+        self._delay: list[list[float]] = [[0.0] * 8 for _ in range(EMG_DELAY_STEPS)]
+        """Excitations (8,) of the last EMG_DELAY_STEPS periods, oldest first."""
+        self.gain = [1.0] * 8
+        """(8,) electrode gains of the session."""
+        self.drift = [0.0] * 8
+        """(8,) relative amplitude drift."""
+        self._noise = [0.0] * 8
 
     def reset(self, rng: np.random.Generator) -> None:
         """New session: fresh electrode placement (gain) and no drift."""
-        self.gain = np.exp(rng.normal(0.0, self.gain_sd, 8))
-        self.drift[:] = 0.0
-        self.activation[:] = 0.0
-        self._delay[:] = 0.0
-        self._noise[:] = 0.0
+        self.gain = np.exp(rng.normal(0.0, self.gain_sd, 8)).tolist()
+        self.drift = [0.0] * 8
+        self.activation = [0.0] * 8
+        self._delay = [[0.0] * 8 for _ in range(EMG_DELAY_STEPS)]
+        self._noise = [0.0] * 8
 
-    def excitation(self, a_net: np.ndarray, a_cc: np.ndarray, tau_mean: np.ndarray) -> np.ndarray:
+    @staticmethod
+    def excitation(a_net: np.ndarray, a_cc: np.ndarray, tau_mean: np.ndarray) -> list[float]:
         """(8,) muscle excitations from joint activations (2, 3) and the user's mean torque (2, 3), whose
         sign says which muscle group (flexors or extensors) is the agonist."""
-        flexing = tau_mean[:, :2] > 0  # (2, 2) hip, knee
-        # [hip extension, hip flexion, knee extension, knee flexion] agonist activations, (2, 4)
-        ago = a_net[:, _AGONIST_JOINT] * np.where(flexing[:, _AGONIST_JOINT], _FLEXOR_COLUMN, ~_FLEXOR_COLUMN)
-        u = ago @ _MIX_AGONIST.T + a_cc[:, :2] @ _MIX_COCONTRACTION.T  # (2, 4)
-        return np.clip(u.ravel(), 0.0, 1.0)
+        # [hip extension, hip flexion, knee extension, knee flexion] agonist activations, (2, 4): a column
+        # is active (factor 1.0, else 0.0) when its joint's torque direction (flexing: positive) matches
+        agonist = []
+        for (a_hip, a_knee, _), (tau_hip, tau_knee, _) in zip(a_net.tolist(), tau_mean.tolist()):
+            hip_flexing, knee_flexing = float(tau_hip > 0), float(tau_knee > 0)
+            agonist.append([a_hip * (1.0 - hip_flexing), a_hip * hip_flexing,
+                            a_knee * (1.0 - knee_flexing), a_knee * knee_flexing])
+        u = np.array(agonist) @ _MIX_AGONIST_T + a_cc[:, :2] @ _MIX_COCONTRACTION_T  # (2, 4)
+        return [min(max(x, 0.0), 1.0) for x in u.ravel().tolist()]
 
-    def step(self, excitation: np.ndarray, fatigue: np.ndarray, dt: float, rng: np.random.Generator) -> np.ndarray:
-        """Advance one control period; returns the (8,) envelope in units of MVC."""
-        delayed = self._delay[0].copy()
-        self._delay[:-1] = self._delay[1:]
-        self._delay[-1] = excitation
+    def step(self, excitation: list[float], fatigue: np.ndarray, dt: float, rng: np.random.Generator
+             ) -> np.ndarray:
+        """Advance one control period; returns the (8,) envelope in units of MVC.
+
+        ``excitation`` (8,) is kept for EMG_DELAY_STEPS periods: the caller must not modify it later.
+        """
+        delayed = self._delay.pop(0)
+        self._delay.append(excitation)
+        # first-order activation dynamics, faster rising than falling, both slower at high activation
         a = self.activation
-        scale = 0.5 + 1.5 * a
-        tau = np.where(delayed > a, EMG_TAU_ACT_S * scale, EMG_TAU_DEACT_S / scale)
-        a += (delayed - a) * (1.0 - np.exp(-dt / tau))
-        z = rng.standard_normal(24)  # drift, envelope noise, noise floor
+        rates = []
+        for d, ai in zip(delayed, a):
+            scale = 0.5 + 1.5 * ai
+            tau = EMG_TAU_ACT_S * scale if d > ai else EMG_TAU_DEACT_S / scale
+            rates.append(-dt / tau)
+        decay = np.exp(np.array(rates)).tolist()
+        a = self.activation = [ai + (d - ai) * (1.0 - e) for ai, d, e in zip(a, delayed, decay)]
+        z = rng.standard_normal(24).tolist()  # drift, envelope noise, noise floor
         # slow drift: a random walk of the relative amplitude
-        self.drift += z[:8] * (self.drift_per_min * math.sqrt(dt / 60.0))
+        drift_step = self.drift_per_min * math.sqrt(dt / 60.0)
+        drift = self.drift = [x + zi * drift_step for x, zi in zip(self.drift, z[:8])]
         # envelope noise: first-order band-limited (about 5 Hz) multiplicative noise
         k = 1.0 - math.exp(-dt * 2 * math.pi * 5.0)
-        self._noise += k * (z[8:16] * math.sqrt(2.0 / k) - self._noise)
-        fat = np.repeat(fatigue, 4)
-        amp = a * self.gain * (1.0 + self.drift) * (1.0 + EMG_FATIGUE_GAIN * fat)
-        noisy = amp * (1.0 + EMG_ENVELOPE_NOISE * self.noise_scale * self._noise)
-        return np.maximum(noisy, 0.0) + (EMG_FLOOR_MVC * self.noise_scale) * np.abs(z[16:])
+        kick = math.sqrt(2.0 / k)
+        noise = self._noise = [x + k * (zi * kick - x) for x, zi in zip(self._noise, z[8:16])]
+        fat0, fat1 = fatigue.tolist()
+        fat_gain = [1.0 + EMG_FATIGUE_GAIN * fat0] * 4 + [1.0 + EMG_FATIGUE_GAIN * fat1] * 4  # per channel
+        noise_gain = EMG_ENVELOPE_NOISE * self.noise_scale
+        floor = EMG_FLOOR_MVC * self.noise_scale
+        out = []
+        for i in range(8):
+            amp = a[i] * self.gain[i] * (1.0 + drift[i]) * fat_gain[i]
+            noisy = amp * (1.0 + noise_gain * noise[i])
+            out.append(max(noisy, 0.0) + floor * abs(z[16 + i]))
+        return np.array(out)
 
 
 class DeviceSensors:
@@ -126,20 +159,31 @@ class DeviceSensors:
         return true + self.bias + rng.standard_normal(true.shape) * self._noise_sd
 
     @staticmethod
-    def encoders(q: np.ndarray, dq: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """Quantised hip angles (2,) (rad) and noisy velocities (2,) (rad/s)."""
-        qm = np.round(q / ENCODER_RESOLUTION_RAD) * ENCODER_RESOLUTION_RAD
-        return qm, dq + rng.normal(0.0, ENCODER_VEL_NOISE, 2)
+    def encoders(q: list[float], dq: list[float], rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Quantised hip angles (2,) (rad) and noisy velocities (2,) (rad/s) from the true ones (2,)."""
+        noise = rng.normal(0.0, ENCODER_VEL_NOISE, 2).tolist()
+        angles = [_quantise(x, ENCODER_RESOLUTION_RAD) for x in q]
+        return np.array(angles), np.array([v + e for v, e in zip(dq, noise)])
 
     @staticmethod
-    def vibration(strut_force: np.ndarray, prev_last: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def vibration(strut_force: np.ndarray, prev_magnitude: np.ndarray, rng: np.random.Generator
+                  ) -> tuple[np.ndarray, np.ndarray]:
         """RMS (N) of the 1 kHz first difference of the strut force magnitude, per side.
 
         Args:
             strut_force: (n, 2, 3) strut forces over one control period (N).
-            prev_last: (2, 3) the last sample of the previous period.
+            prev_magnitude: (2,) force magnitudes (N) at the last sample of the previous period.
+
+        Returns:
+            the (2,) vibration RMS (N), and the (2,) magnitudes at this period's last sample (N), the
+            ``prev_magnitude`` of the next period.
         """
-        f = np.concatenate([prev_last[None], strut_force], axis=0)
-        mag = np.sqrt(np.einsum("nsk,nsk->ns", f, f))  # (n+1, 2)
+        mag = np.empty((strut_force.shape[0] + 1, 2))
+        mag[0] = prev_magnitude
+        mag[1:] = np.sqrt(np.einsum("nsk,nsk->ns", strut_force, strut_force))
         d = mag[1:] - mag[:-1]
-        return np.sqrt(np.einsum("ns,ns->s", d, d) / d.shape[0]) + np.abs(rng.standard_normal(2)) * VIBRATION_NOISE_N
+        n = d.shape[0]
+        sum_sq = np.einsum("ns,ns->s", d, d).tolist()
+        z = rng.standard_normal(2).tolist()
+        rms = [math.sqrt(sum_sq[s] / n) + abs(z[s]) * VIBRATION_NOISE_N for s in (0, 1)]
+        return np.array(rms), mag[-1].copy()

@@ -14,6 +14,7 @@ import copy
 import dataclasses
 import functools
 import math
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -105,25 +106,55 @@ class StepOutput:
     fatigue: np.ndarray
 
 
-def _sensor_index(sl: dict[str, slice]) -> dict[str, slice | list[int]]:
-    """Column indices into ``sensordata`` of each quantity the step reads, in (side, joint) order."""
+class SensorColumns(NamedTuple):
+    """Column slices into ``sensordata`` of each quantity the step reads, in (side, joint) order."""
 
+    imu: slice
+    servo: slice
+    dq: slice
+    exo: slice
+    guide: slice
+    root_v: slice
+    strut: slice
+    com: slice
+    com_vel: slice
+    q_hip: slice
+    """Left and right hip angle (a slice with a step: the two columns are not adjacent)."""
+    dq_hip: slice
+
+
+def _sensor_columns(sl: dict[str, slice]) -> SensorColumns:
     def run(first: str, last: str) -> slice:
         return slice(sl[first].start, sl[last].stop)
 
-    return {
-        "imu": run("acc_left", "gyro_right"),
-        "servo": run("servo_hip_left", "servo_ankle_right"),
-        "dq": run("dq_hip_left", "dq_ankle_right"),
-        "exo": run("exo_left", "exo_right"),
-        "guide": run("guide_x", "guide_pitch"),
-        "root_v": run("dq_root_x", "dq_root_pitch"),
-        "strut": run("strut_left", "strut_right"),
-        "com": sl["com"],
-        "com_vel": sl["com_vel"],
-        "q_hip": [sl["q_hip_left"].start, sl["q_hip_right"].start],
-        "dq_hip": [sl["dq_hip_left"].start, sl["dq_hip_right"].start],
-    }
+    def pair(left: str, right: str) -> slice:
+        a, b = sl[left].start, sl[right].start
+        return slice(a, b + 1, b - a)
+
+    return SensorColumns(
+        imu=run("acc_left", "gyro_right"),
+        servo=run("servo_hip_left", "servo_ankle_right"),
+        dq=run("dq_hip_left", "dq_ankle_right"),
+        exo=run("exo_left", "exo_right"),
+        guide=run("guide_x", "guide_pitch"),
+        root_v=run("dq_root_x", "dq_root_pitch"),
+        strut=run("strut_left", "strut_right"),
+        com=sl["com"],
+        com_vel=sl["com_vel"],
+        q_hip=pair("q_hip_left", "q_hip_right"),
+        dq_hip=pair("dq_hip_left", "dq_hip_right"),
+    )
+
+
+def _com_derivatives(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centre-of-mass acceleration (3,) (m/s^2) at the end of a period and mean jerk (3,) (m/s^3) over
+    it, by finite differences of the period's 1 kHz CoM velocity samples ``v`` (n, 3) (m/s)."""
+    n = v.shape[0]
+    v0, v1, v_2, v_1 = v[0].tolist(), v[1].tolist(), v[-2].tolist(), v[-1].tolist()
+    jerk_scale = (n - 2) * TIMESTEP_S**2
+    acc = [(a - b) / TIMESTEP_S for a, b in zip(v_1, v_2)]
+    jerk = [(a - b - c + d) / jerk_scale for a, b, c, d in zip(v_1, v_2, v1, v0)]
+    return np.array(acc), np.array(jerk)
 
 
 @functools.cache
@@ -156,13 +187,19 @@ class ExoSimulator:
         self.emg = EmgSynthesizer(sens.emg_noise, sens.emg_gain_sd, sens.emg_drift_per_min)
         self.sensors = DeviceSensors(sens.imu_noise)
         self.safety = SafetyCounts()
-        self._ix = _sensor_index(self.h.sensor_slices)
+        self._col = _sensor_columns(self.h.sensor_slices)
+        # Python ints and lists of the handles the step reads every period
+        self._qpos_root: list[int] = self.h.qpos_root.tolist()
+        self._qpos_x = self._qpos_root[0]
+        self._qpos_leg: list[list[int]] = self.h.qpos_leg.tolist()
+        self._qpos_hip = [row[0] for row in self._qpos_leg]
+        self._foot_bodies: list[int] = self.h.foot_bodies.tolist()
         self._is_body_geom = np.zeros(self.model.ngeom, dtype=bool)
         self._is_body_geom[list(self.h.body_geoms)] = True
         self._span_intent = [self.terrain.intent_index_at(0.5 * (sp.x0 + sp.x1)) for sp in self.terrain.spans]
         self._buf = np.zeros((SUBSTEPS, self.model.nsensordata))
-        self._kv_over_kp = self.gains.kv / self.gains.kp
-        self._guide_kv_over_kp = self.gains.guide_kv / self.gains.guide_kp
+        self._kv_over_kp: list[float] = (self.gains.kv / self.gains.kp).tolist()
+        self._guide_kv_over_kp: list[float] = (self.gains.guide_kv / self.gains.guide_kp).tolist()
         self._limit = self.device.torque_limit_nm
         self._max_du = self.device.rate_limit_nm_per_s * CONTROL_PERIOD_S / self._limit
         self._rom = (math.radians(self.device.rom_extension_limit_deg), math.radians(self.device.rom_flexion_limit_deg))
@@ -215,8 +252,9 @@ class ExoSimulator:
         tg = self.planner.reset(START_X_M)
         self._set_pose(tg.q, tg.dq, tg.pelvis, tg.pelvis_vel)
         self._u_prev = [0.0, 0.0]
-        self._strut_prev = np.zeros((2, 3))
-        self._x_ref = float(tg.pelvis[0])
+        self._strut_mag_prev = np.zeros(2)
+        """Strut force magnitudes (N) at the last sample of the previous period."""
+        self._x_ref = tg.pelvis[0]
 
     def step(self, command: np.ndarray) -> StepOutput:
         """Advance one control period with the hip torque ``command`` (2,), fraction of the limit.
@@ -224,101 +262,126 @@ class ExoSimulator:
         The command passes the safety layer (range clamp, slew-rate clamp, range-of-motion stop)
         before it reaches the actuators; interventions are counted in ``self.safety``.
         """
-        m, d, h = self.model, self.data, self.h
-        u = [float(command[0]), float(command[1])]
-        clipped = [min(max(x, -1.0), 1.0) for x in u]
-        if clipped != u:
-            self.safety.action_clipped += 1
-        prev = self._u_prev
-        limited = [min(max(c, p - self._max_du), p + self._max_du) for c, p in zip(clipped, prev)]
-        if limited != clipped:
-            self.safety.rate_limited += 1
-        lo, hi = self._rom
-        hip = d.qpos[h.qpos_leg[:, 0]]
-        stopped = [0.0 if (q > hi and x > 0.0) or (q < lo and x < 0.0) else x for q, x in zip(hip.tolist(), limited)]
-        if stopped != limited:
-            self.safety.rom_stop += 1
-        self._u_prev = stopped
-        u_arr = np.array(stopped)
+        d, h = self.data, self.h
+        qpos = d.qpos.tolist()  # the state at the start of the period, as Python floats
+        stopped = self._safe_command(command, [qpos[i] for i in self._qpos_hip])
 
         # the gait clock waits for a body behind its plan and hurries for one ahead of it
-        lag = float(d.qpos[h.qpos_root[0]]) - self._x_ref
+        lag = qpos[self._qpos_x] - self._x_ref
         warp = 1.0 + min(max(CLOCK_WARP_PER_M * lag, -MAX_CLOCK_SLOWDOWN), MAX_CLOCK_SPEEDUP)
-        ankles_x = d.xpos[h.foot_bodies, 0]
+        xpos = d.xpos
+        ankles_x = [float(xpos[b, 0]) for b in self._foot_bodies]
         tg = self.planner.targets(self.clock, CONTROL_PERIOD_S * warp, CONTROL_PERIOD_S, ankles_x)
         self.clock += CONTROL_PERIOD_S * warp
-        self._x_ref = float(tg.pelvis[0])
-        m_now = int(tg.mode[tg.stance].max()) if tg.stance.any() else 0
-        ff = self.planner.support_torques(tg, self.joint_angles(), self.pelvis_state(), float(self.memory.push[m_now]),
-                                          float(self.memory.lift[m_now])) + self.memory.feedforward(tg.mode, tg.phase)
+        self._x_ref = tg.pelvis[0]
+        modes, phases = tg.mode, tg.phase
+        stance_modes = [mode for mode, st in zip(modes, tg.stance) if st]
+        m_now = max(stance_modes) if stance_modes else 0
+        joints = [[qpos[i] for i in row] for row in self._qpos_leg]
+        pelvis = [qpos[i] for i in self._qpos_root]
+        support = self.planner.support_torques(tg, joints, pelvis, float(self.memory.push[m_now]),
+                                               float(self.memory.lift[m_now]))
+        learned = self.memory.feedforward(modes, phases)
+        ff = np.array([[a + b for a, b in zip(s_row, l_row)] for s_row, l_row in zip(support, learned)])  # Nm
         ctrl = d.ctrl
-        ctrl[h.act_servo] = tg.q + self._kv_over_kp * tg.dq
+        # servo set-point q + (kv / kp) dq: the affine servo then applies kp (q_ref - q) + kv (dq_ref - dq)
+        ratio = self._kv_over_kp
+        ctrl[h.act_servo] = [[q + r * v for q, r, v in zip(q_row, ratio, v_row)]
+                             for q_row, v_row in zip(tg.q, tg.dq)]
         ctrl[h.act_ff] = ff
-        ctrl[h.act_exo] = u_arr
-        self._schedule_guide(GUIDE_SCALE_STAIRS if tg.mode.max() in _STAIR_MODES else (1.0, 1.0, 1.0))
-        ctrl[h.act_guide] = tg.pelvis + self._guide_kv_over_kp * tg.pelvis_vel
+        ctrl[h.act_exo] = stopped
+        self._schedule_guide(GUIDE_SCALE_STAIRS if max(modes) in _STAIR_MODES else (1.0, 1.0, 1.0))
+        ctrl[h.act_guide] = [p + r * v for p, r, v in zip(tg.pelvis, self._guide_kv_over_kp, tg.pelvis_vel)]
 
-        buf = self._buf
-        for i in range(SUBSTEPS):
-            mujoco.mj_step(m, d)
-            buf[i] = d.sensordata
+        buf = self._physics_period()
         self.time += CONTROL_PERIOD_S
 
         n = SUBSTEPS
-        ix = self._ix
-        tau_servo = buf[:, ix["servo"]].reshape(n, 2, 3)
-        omega = buf[:, ix["dq"]].reshape(n, 2, 3)
+        col = self._col
+        tau_servo = buf[:, col.servo].reshape(n, 2, 3)
+        omega = buf[:, col.dq].reshape(n, 2, 3)
         tau = tau_servo + ff
-        mean = buf.mean(axis=0)
+        mean = np.add.reduce(buf, axis=0) / n  # (nsensordata,) period means, as buf.mean(axis=0)
         rate, a_net, a_cc = self.effort.step(tau, tau_servo, omega, CONTROL_PERIOD_S)
-        exo_mean = mean[ix["exo"]]
-        self.memory.adapt(tg.mode, tg.phase, exo_mean)
-        tau_servo_mean = mean[ix["servo"]].reshape(2, 3)
+        exo_mean = mean[col.exo]
+        self.memory.adapt(modes, phases, exo_mean)
+        tau_servo_mean = mean[col.servo].reshape(2, 3)
         tau_mean = tau_servo_mean + ff
 
         # sensors
-        imu = self.sensors.imu(buf[:, ix["imu"]], self.rng)
+        imu = self.sensors.imu(buf[:, col.imu], self.rng)
         last = buf[-1]
-        enc_q, enc_dq = self.sensors.encoders(last[ix["q_hip"]], last[ix["dq_hip"]], self.rng)
+        enc_q, enc_dq = self.sensors.encoders(last[col.q_hip].tolist(), last[col.dq_hip].tolist(), self.rng)
         emg = self.emg.step(self.emg.excitation(a_net, a_cc, tau_mean), self.effort.fatigue, CONTROL_PERIOD_S, self.rng)
-        strut = buf[:, ix["strut"]].reshape(n, 2, 3)
-        vib = self.sensors.vibration(strut, self._strut_prev, self.rng)
-        self._strut_prev = strut[-1].copy()  # buf is overwritten next step
+        strut = buf[:, col.strut].reshape(n, 2, 3)
+        vib, self._strut_mag_prev = self.sensors.vibration(strut, self._strut_mag_prev, self.rng)
 
         # ground truth
-        guide = mean[ix["guide"]]
+        guide = mean[col.guide]
         if self.practice_rate > 0.0 and np.abs(self.joint_angles() - tg.q).max() < PRACTICE_MAX_ERROR_RAD:
             self.memory.practise(tg.mode, tg.phase, tau_servo_mean, float(guide[0]), float(guide[1]), float(guide[2]),
                                  tg.weight_share, self.practice_rate)
-        guide_power = float(np.einsum("ij,ij->", buf[:, ix["guide"]], buf[:, ix["root_v"]])) / n
-        com = last[ix["com"]].copy()
+        guide_power = float(np.einsum("ij,ij->", buf[:, col.guide], buf[:, col.root_v])) / n
+        com = last[col.com].tolist()
         com[0] += self.lap_offset
-        v_samples = buf[:, ix["com_vel"]]
-        acc_com = (v_samples[-1] - v_samples[-2]) / TIMESTEP_S
-        jerk = (v_samples[-1] - v_samples[-2] - v_samples[1] + v_samples[0]) / ((n - 2) * TIMESTEP_S**2)
-        pel = d.qpos[h.qpos_root]
+        acc_com, jerk = _com_derivatives(buf[:, col.com_vel])
+        qpos_now = d.qpos
+        pel = [float(qpos_now[i]) for i in self._qpos_root]
         fall = (
             tg.pelvis[1] - pel[1] > FALL_HEIGHT_ERROR_M
             or abs(pel[2] - tg.pelvis[2]) > FALL_PITCH_ERROR_RAD
             or self._body_touches_ground()
         )
-        span_i = self.terrain.span_index_at(float(pel[0]))
+        span_i = self.terrain.span_index_at(pel[0])
         out = StepOutput(
             imu=imu, hip_angle=enc_q, hip_velocity=enc_dq, emg=emg, vibration=vib,
             metabolic_rate=rate,
             human_hip_torque=tau_mean[:, 0].copy(),
             human_joint_torque=tau_mean,
             exo_torque=exo_mean,
-            com=com, com_velocity=last[ix["com_vel"]].copy(), com_acceleration=acc_com, com_jerk=jerk,
+            com=np.array(com), com_velocity=last[col.com_vel].copy(), com_acceleration=acc_com, com_jerk=jerk,
             guide_force=guide, guide_power=guide_power,
-            gait_phase=tg.phase.copy(), heel_strike=tg.heel_strike.copy(),
+            gait_phase=np.array(tg.phase), heel_strike=np.array(tg.heel_strike),
             terrain=self.terrain.spans[span_i].label, intent=INTENTS[self._span_intent[span_i]],
             intent_index=self._span_intent[span_i], fall=bool(fall),
-            joint_angle=d.qpos[h.qpos_leg], joint_angle_ref=tg.q.copy(), fatigue=self.effort.fatigue.copy(),
+            joint_angle=qpos_now[h.qpos_leg], joint_angle_ref=np.array(tg.q),
+            fatigue=self.effort.fatigue.copy(),
         )
         if pel[0] > self.terrain.lap_m + START_X_M:
             self._wrap()
         return out
+
+    def _safe_command(self, command: np.ndarray, hip: list[float]) -> list[float]:
+        """The device's safety layer: the command (2,) (fraction of the limit) clamped to [-1, 1], then
+        to the slew-rate limit, then zeroed where it would push a hip (angles ``hip`` (2,), rad) past
+        its range of motion. Counts each kind of intervention in ``self.safety``."""
+        u = [float(command[0]), float(command[1])]
+        clipped = [min(max(x, -1.0), 1.0) for x in u]
+        if clipped != u:
+            self.safety.action_clipped += 1
+        max_du = self._max_du
+        limited = [min(max(c, p - max_du), p + max_du) for c, p in zip(clipped, self._u_prev)]
+        if limited != clipped:
+            self.safety.rate_limited += 1
+        lo, hi = self._rom
+        stopped = [0.0 if (q > hi and x > 0.0) or (q < lo and x < 0.0) else x for q, x in zip(hip, limited)]
+        if stopped != limited:
+            self.safety.rom_stop += 1
+        self._u_prev = stopped
+        return stopped
+
+    def _physics_period(self) -> np.ndarray:
+        """Run the SUBSTEPS physics steps of one control period; returns the (SUBSTEPS, nsensordata)
+        sensor samples (a buffer reused every period: copy what must outlive the step)."""
+        m, d, buf = self.model, self.data, self._buf
+        # a view of MjData's buffer, fetched once per period (not kept: a pickled copy of the simulator
+        # would keep a detached copy of the view instead of its own MjData's buffer)
+        sensordata = d.sensordata
+        mj_step = mujoco.mj_step
+        for i in range(SUBSTEPS):
+            mj_step(m, d)
+            buf[i] = sensordata
+        return buf
 
     def _schedule_guide(self, scale: tuple[float, ...]) -> None:
         """Scale the guide's stiffness and damping (forward, vertical, pitch) from the base gains."""

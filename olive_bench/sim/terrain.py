@@ -11,6 +11,7 @@ tabulated every ``RESOLUTION_M`` along each foot's line, for the left (row 0) an
 from __future__ import annotations
 
 import dataclasses
+import math
 import zlib
 
 import numpy as np
@@ -139,6 +140,11 @@ class Terrain:
                     self.heights[row, sel] = sp.z0 + np.interp(u, hx, line)
             else:
                 self.heights[:, sel] = sp.z0
+        # Python-list copies for the planner's scalar queries: indexing a list is several times faster
+        # than indexing a NumPy array element by element, and gives the same float values.
+        self._height_rows: tuple[list[float], list[float]] = (self.heights[0].tolist(),
+                                                              self.heights[1].tolist())
+        self._span_index_list: list[int] = self._span_index.tolist()
 
     # ----------------------------------------------------------------- queries (periodic in x)
     def height(self, x: float, side: int) -> float:
@@ -146,8 +152,9 @@ class Terrain:
         u = (x % self.lap_m) / RESOLUTION_M
         i = int(u)
         f = u - i
-        row = self.heights[side]
-        return float(row[i % row.size] * (1.0 - f) + row[(i + 1) % row.size] * f)
+        row = self._height_rows[side]
+        n = len(row)
+        return float(row[i % n] * (1.0 - f) + row[(i + 1) % n] * f)
 
     def index(self, x: np.ndarray) -> np.ndarray:
         """Sample indices of forward positions ``x`` (m), periodic."""
@@ -165,18 +172,21 @@ class Terrain:
 
     def max_height(self, x0: float, x1: float, side: int) -> float:
         """Highest surface (m) under foot line ``side`` on [x0, x1] (m)."""
-        i0 = int(np.floor(x0 / RESOLUTION_M))
-        i1 = int(np.ceil(x1 / RESOLUTION_M)) + 1
-        idx = np.arange(i0, max(i1, i0 + 1)) % self.xs.size
-        return float(self.heights[side, idx].max())
+        i0 = math.floor(x0 / RESOLUTION_M)
+        i1 = max(math.ceil(x1 / RESOLUTION_M) + 1, i0 + 1)
+        row = self._height_rows[side]
+        n = len(row)
+        if 0 <= i0 and i1 <= n:  # the usual case: no wrap-around within the window
+            return float(max(row[i0:i1]))
+        return float(max(row[i % n] for i in range(i0, i1)))
 
     def span_index_at(self, x: float) -> int:
         """Index into ``spans`` of the segment under ``x`` (m)."""
-        return int(self._span_index[int((x % self.lap_m) / RESOLUTION_M) % self.xs.size])
+        return self._span_index_list[int((x % self.lap_m) / RESOLUTION_M) % len(self._span_index_list)]
 
     def span_at(self, x: float) -> SegmentSpan:
         """The segment under forward position ``x`` (m)."""
-        return self.spans[int(self._span_index[int((x % self.lap_m) / RESOLUTION_M) % self.xs.size])]
+        return self.spans[self.span_index_at(x)]
 
     def label_at(self, x: float) -> str:
         """Terrain label (one of ``TERRAIN_LABELS``) at ``x`` (m)."""
