@@ -1,11 +1,11 @@
 """The evaluation harness's own cost per environment step, and the wall time of the quick protocol.
 
-Part 1 walks the same seeded session twice with the Unassisted agent: once as a bare loop
-(``env.step`` only) and once through the harness's session loop (act, step, observe, latency
-timing, ground-truth recording), then reduces the recording to the session's metrics. The overhead
-is (harness loop + metrics - bare loop) per control step, as a share of the bare step. Runs
-alternate (harness, bare, bare, harness, ...) and the fastest of each kind is reported, as timeit
-does: other load on the machine only ever slows a run down.
+Part 1 walks a seeded session through the harness's session loop (act, step, observe, latency
+timing, ground-truth recording, then the session's metrics) with the Unassisted agent, the
+environment wrapped in a timer that sums the wall time spent inside ``env.step``. The harness's
+overhead is (session wall time - time inside ``env.step``) per control step, as a share of the
+mean ``env.step``. Measuring both inside one run makes the figure robust to other load on the
+machine, which a difference of two separate runs is not. The fastest of ``--repeats`` is reported.
 
 Part 2 (skipped with ``--no-quick``) times ``olive-bench run`` on the quick protocol (all available
 agents, a fresh results folder, default workers) as a subprocess.
@@ -39,47 +39,41 @@ WALKING_STEPS = 200
 TARGET_SHARE = 0.10
 
 
-def bare_loop(env: gym.Env, seed: int, control_steps: int) -> float:
-    """Seconds for ``control_steps`` zero-torque steps after a reset, nothing recorded."""
-    env.reset(seed=seed)
-    zero = np.zeros(2, dtype=np.float32)
-    start = time.perf_counter()
-    for _ in range(control_steps):
-        env.step(zero)
-    return time.perf_counter() - start
+class StepTimer(gym.Wrapper):
+    """Sums the wall time spent inside ``env.step`` (s)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.inside_s = 0.0
+
+    def step(self, action: np.ndarray) -> tuple:
+        start = time.perf_counter()
+        out = self.env.step(action)
+        self.inside_s += time.perf_counter() - start
+        return out
 
 
-def harness_loop(env: gym.Env, seed: int) -> tuple[float, int]:
-    """Seconds for one harness session of ``WALKING_STEPS`` (loop and metrics) and its control steps."""
-    agent = Unassisted()
+def one_session(env: StepTimer) -> tuple[float, float, int]:
+    """(wall s of the session, s inside env.step, control steps) of one harness session."""
     context = AgentContext.from_env(env, ENV_ID)
+    env.inside_s = 0.0
     start = time.perf_counter()
-    record = run_session(env, agent, context, seed, 0, WALKING_STEPS, 10**7)
-    elapsed = time.perf_counter() - start
-    return elapsed, int(record["control_steps"])
+    record = run_session(env, Unassisted(), context, 0, 0, WALKING_STEPS, 10**7)
+    return time.perf_counter() - start, env.inside_s, int(record["control_steps"])
 
 
 def measure_overhead(repeats: int) -> None:
-    env = gym.make(ENV_ID, max_episode_steps=10**7)
-    env.reset(seed=0)
-    bare_s, harness_s, steps = [], [], 0
-    for r in range(repeats):
-        if r % 2 == 0:
-            h, steps = harness_loop(env, seed=0)
-            b = bare_loop(env, seed=0, control_steps=steps)
-        else:
-            b = bare_loop(env, seed=0, control_steps=steps)
-            h, steps = harness_loop(env, seed=0)
-        bare_s.append(b / steps)
-        harness_s.append(h / steps)
-    bare = min(bare_s)
-    harness = min(harness_s)
-    share = (harness - bare) / bare
+    env = StepTimer(gym.make(ENV_ID, max_episode_steps=10**7))
+    runs = [one_session(env) for _ in range(repeats)]
+    wall, inside, steps = min(runs, key=lambda r: r[0] - r[1])
+    step_s = inside / steps
+    overhead_s = (wall - inside) / steps
+    share = overhead_s / step_s
     print(f"environment {ENV_ID}, {WALKING_STEPS} walking steps = {steps} control steps per session, "
-          f"{repeats} repeats (fastest of each)")
-    print(f"  bare env.step loop      {1e3 * bare:8.4f} ms per control step")
-    print(f"  harness session loop    {1e3 * harness:8.4f} ms per control step (incl. metrics)")
-    print(f"  harness overhead        {1e3 * (harness - bare):8.4f} ms per step = {100 * share:5.1f} % of the step "
+          f"{repeats} repeats (the one with the least overhead)")
+    print(f"  env.step                {1e3 * step_s:8.4f} ms per control step")
+    print(f"  harness outside step    {1e3 * overhead_s:8.4f} ms per control step (loop, recording, metrics, reset)")
+    print(f"  harness overhead        {100 * share:8.1f} % of the step "
           f"(target < {100 * TARGET_SHARE:.0f} %: {'met' if share < TARGET_SHARE else 'NOT met'})")
 
 
