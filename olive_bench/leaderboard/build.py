@@ -84,6 +84,8 @@ SPEC_PAIRING_KEYS = ("user", "terrain", "sessions", "session_walking_steps", "ca
 PROTOCOL_KEYS = ("sessions", "session_walking_steps", "carry_over", "base_seed")
 """Spec fields that must agree between every run of a protocol."""
 JSON_INDENT = 1
+READABLE_FILE_MODE = 0o644
+"""Mode of written files (``mkstemp`` creates them owner-only)."""
 BUILDER = "olive_bench.leaderboard.build.build_leaderboard"
 
 TaskKey = tuple[str, int, int]
@@ -141,6 +143,7 @@ def write_json_atomic(document: Any, out_path: str | os.PathLike[str]) -> Path:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp_name, READABLE_FILE_MODE)
         os.replace(tmp_name, target)
     except BaseException:
         Path(tmp_name).unlink(missing_ok=True)

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from olive_bench.leaderboard.build import read_json
+from olive_bench.leaderboard.build import READABLE_FILE_MODE, read_json
 from olive_bench.leaderboard.references import DIMENSIONS
 from olive_bench.leaderboard.validation import validate
 
@@ -315,6 +315,7 @@ def _save(fig: Any, path: Path) -> Path:
     os.close(handle)
     try:
         fig.savefig(tmp, dpi=FIGURE_DPI, format="png", bbox_inches="tight")
+        os.chmod(tmp, READABLE_FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -456,6 +457,7 @@ def render(
     handle, tmp = tempfile.mkstemp(prefix=f".{MARKDOWN_FILE}.", suffix=".tmp", dir=folder)
     with os.fdopen(handle, "w", encoding="utf-8") as fh:
         fh.write(markdown(document))
+    os.chmod(tmp, READABLE_FILE_MODE)
     os.replace(tmp, md_path)
     written[MARKDOWN_FILE] = md_path
     for name in FIGURES:
