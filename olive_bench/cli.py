@@ -113,7 +113,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from olive_bench.evaluate import available_agents, custom_protocol, evaluate
 
     protocol = custom_protocol(args.protocol, sessions=args.sessions, walking_steps=args.steps, seeds=args.seeds,
-                               users=_split(args.users) if args.users else None)
+                               users=_split(args.users) if args.users else None,
+                               carry_over=False if args.no_carry_over else None)
     agents = available_agents() if args.agents == "all" else _split(args.agents)
     if not agents:
         raise SystemExit("olive-bench run: --agents names no agent")
@@ -221,6 +222,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--sessions", type=_positive_int, default=None, help="override sessions per user")
     run.add_argument("--seeds", type=_positive_int, default=None, help="override seeds per task")
     run.add_argument("--users", default="", help="comma-separated subset of the protocol's users")
+    run.add_argument("--no-carry-over", action="store_true",
+                     help="a fresh agent for every session (default: learning carries over within a user)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--no-leaderboard", action="store_true", help="run only; build no leaderboard")
     run.set_defaults(func=cmd_run)

@@ -33,7 +33,8 @@ def available_agents(folder: str | None = None) -> tuple[str, ...]:
 
 
 def custom_protocol(name: str, sessions: int | None = None, walking_steps: int | None = None,
-                    seeds: int | None = None, users: tuple[str, ...] | None = None) -> Protocol:
+                    seeds: int | None = None, users: tuple[str, ...] | None = None,
+                    carry_over: bool | None = None) -> Protocol:
     """A shipped protocol with some fields changed; its name records the changes (``quick+steps=50``)."""
     protocol = get_protocol(name)
     changes: dict[str, Any] = {}
@@ -43,6 +44,9 @@ def custom_protocol(name: str, sessions: int | None = None, walking_steps: int |
         if value is not None:
             changes[field] = value
             tags.append(f"{tag}={value}")
+    if carry_over is not None and carry_over != protocol.carry_over:
+        changes["carry_over"] = carry_over
+        tags.append(f"carry_over={'on' if carry_over else 'off'}")
     if users is not None:
         known = {t.user for t in protocol.tasks}
         unknown = [u for u in users if u not in known]

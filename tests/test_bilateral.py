@@ -56,3 +56,19 @@ def test_a_half_rebuilds_only_what_its_side_senses() -> None:
     assert set(unseen) == set(range(6)) | set(range(16, 20)) | {24}
     with pytest.raises(ValueError, match="side must be one of exo_left, exo_right"):
         HalfAgent(build_agent("static"), "left")
+
+
+def test_a_pair_is_scored_like_a_single_agent_against_the_unassisted_session() -> None:
+    from olive_bench.leaderboard.references import load_references, score_session
+
+    spec = _spec("static")
+    reference = run(_spec("unassisted"))["sessions"][0]
+    pair = run_bilateral(spec.env_id, halves("static"), [spec.env_seed(0)], [spec.agent_seed(0)],
+                         spec.session_walking_steps)[0]
+    single = run(spec)["sessions"][0]
+    refs = load_references()
+    scored_pair = score_session(pair, reference, spec.session_walking_steps, refs)
+    scored_single = score_session(single, reference, spec.session_walking_steps, refs)
+    assert scored_pair["effort_reduction_pct"] == scored_single["effort_reduction_pct"]
+    assert scored_pair["scores"] == scored_single["scores"]
+    assert all(0.0 <= v <= 1.0 for v in scored_pair["scores"].values())

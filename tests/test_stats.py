@@ -198,7 +198,7 @@ def test_performance_profile_rejects_bad_taus() -> None:
         stats.performance_profile(np.ones((2, 2)), np.zeros((2, 2)))
 
 
-# --- Cross-check against rliable (only if it is already installed) ---------------------------------
+# --- Cross-check against rliable (installed by the test extra) ---------------------------------
 def test_matches_rliable_if_available() -> None:
     rliable_metrics = pytest.importorskip("rliable.metrics")
     x = _random_scores(9, 4, seed=21)
