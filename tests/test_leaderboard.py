@@ -173,7 +173,8 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any
     root = tmp_path_factory.mktemp("leaderboard")
     results = write_results(root / "results")
     out = root / "out" / "leaderboard.json"
-    return out, build_leaderboard(results, PROTOCOL, out)
+    # the known values below are those of reference version v1 (v2 changes only adaptation speed)
+    return out, build_leaderboard(results, PROTOCOL, out, references="v1")
 
 
 def entry_of(document: dict[str, Any], agent: str) -> dict[str, Any]:
@@ -277,7 +278,7 @@ def test_intervals_are_ordered_and_record_their_method(built: tuple[Path, dict[s
 
 def test_scores_do_not_depend_on_the_other_agents(built: tuple[Path, dict[str, Any]], tmp_path: Path) -> None:
     results = write_results(tmp_path / "results", agents=("unassisted", "static"))
-    alone = build_leaderboard(results, PROTOCOL, tmp_path / "alone.json")
+    alone = build_leaderboard(results, PROTOCOL, tmp_path / "alone.json", references="v1")
     assert entry_of(alone, "static")["aggregates"] == entry_of(built[1], "static")["aggregates"]
 
 
@@ -454,3 +455,23 @@ def test_minmax_table_differs_from_fixed_reference_scores(built: tuple[Path, dic
     }
     assert all(0.0 < v < 1.0 for v in fixed.values())
     assert not math.isclose(fixed["static"], table["static"]["effort_reduction"] or 0.0)
+
+
+def test_v2_adaptation_speed_credits_improvement_and_not_a_flat_curve() -> None:
+    from olive_bench.leaderboard.references import improvement_gain_pp, improvement_speed_score
+
+    unassisted = [3.0] * 10
+    learner = [3.0, 2.8, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7, 2.7]
+    flat = [2.91] * 10
+    assert improvement_gain_pp(learner, unassisted) == pytest.approx(10.0)
+    assert improvement_gain_pp(flat, unassisted) == pytest.approx(0.0, abs=1e-12)
+    # the learner settles at bin 1 (2.8 is within 5 % of 2.7): speed 1 - 100 / 1000 = 0.9; gain 10 pp = full
+    score, steps = improvement_speed_score(learner, unassisted, 1000, 0.05, 100, 0.0, 10.0)
+    assert steps == 100 and score == pytest.approx(0.9)
+    score, steps = improvement_speed_score(flat, unassisted, 1000, 0.05, 100, 0.0, 10.0)
+    assert steps == 0 and score == 0.0
+    half, _ = improvement_speed_score([3.0, 2.85, 2.85, 2.85], [3.0] * 4, 400, 0.05, 100, 0.0, 10.0)
+    assert half == pytest.approx(0.5 * (1.0 - 100 / 400))
+    assert improvement_speed_score([2.9], [3.0], 100, 0.05, 100, 0.0, 10.0) == (0.0, None)
+    assert load_references()["version"] == "v2"
+    assert load_references("v2")["dimensions"]["adaptation_speed"]["rule"] == "improvement_convergence"

@@ -30,7 +30,13 @@ import numpy as np
 
 from olive_bench.harness import stats
 from olive_bench.leaderboard.errors import LeaderboardError
-from olive_bench.leaderboard.references import DIMENSIONS, load_references, references_sha256, score_session
+from olive_bench.leaderboard.references import (
+    DEFAULT_VERSION,
+    DIMENSIONS,
+    load_references,
+    references_sha256,
+    score_session,
+)
 from olive_bench.leaderboard.schema import (
     ENTRY_SCHEMA_VERSION,
     FILE_SCHEMA_VERSION,
@@ -823,7 +829,7 @@ def build_leaderboard(
     protocol: str,
     out_path: str | os.PathLike[str],
     *,
-    references: str | Mapping[str, Any] = "v1",
+    references: str | Mapping[str, Any] = DEFAULT_VERSION,
     agents: Sequence[str] | None = None,
     env_ids: Sequence[str] | None = None,
     seed_indices: Sequence[int] | None = None,

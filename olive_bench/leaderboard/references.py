@@ -1,7 +1,7 @@
 """Fixed, versioned references that turn raw per-session metrics into scores on ``[0, 1]``.
 
 Scores are never min-max normalised over the agents in a table: each dimension maps a raw metric
-through anchors stored in a reference file (``leaderboards/references/v1.json``), in the spirit of
+through anchors stored in a reference file (``leaderboards/references/v1.json``, ``v2.json``), in the spirit of
 D4RL's fixed random and expert scores. A score is a pure function of one agent session, the paired
 session of the unassisted agent (zero torque, same protocol, environment ID, seed index and session
 index) and the reference file.
@@ -23,6 +23,11 @@ The five dimensions of reference version ``v1`` (the paper's radar chart):
   ``clip(1 - i * bin_steps / session_walking_steps, 0, 1)``, and 0 when the curve never settles.
   Caveat: a curve that is flat from the start (a controller that does not adapt) settles at bin 0
   and scores 1; the dimension measures how fast a curve settles, not how much it improves.
+  **v2** (the default) fixes this with rule ``improvement_convergence``: the effort reduction per bin
+  against the unassisted curve, its gain from the first bin to the last 10 % of bins in percentage
+  points, ``score = clip(gain / 10, 0, 1) * speed`` with ``speed`` the v1 score above. A controller
+  that does not adapt scores 0 (:func:`improvement_speed_score`). The other four dimensions are the
+  same in v1 and v2.
 * ``terrain_generalisation`` (rule ``worst_terrain``): the smallest ``effort_reduction`` score over
   the terrains of the unassisted session, each computed from the per-terrain mean metabolic rates;
   a terrain the agent did not reach scores 0.
@@ -53,6 +58,8 @@ __all__ = [
     "REFERENCES_FORMAT",
     "adaptation_speed_score",
     "check_references",
+    "improvement_gain_pp",
+    "improvement_speed_score",
     "linear_score",
     "load_references",
     "paired_delta_score",
@@ -63,20 +70,21 @@ __all__ = [
 
 REFERENCES_FORMAT = "olive-bench-references/1"
 """Value of the ``"format"`` key of every reference file this module reads."""
-DEFAULT_VERSION = "v1"
+DEFAULT_VERSION = "v2"
 """Reference version used when none is named."""
 REFERENCES_DIR_ENV = "OLIVE_BENCH_REFERENCES_DIR"
 """Environment variable naming a folder of reference files that replaces the repository's."""
 DIMENSIONS = ("smoothness", "effort_reduction", "stability", "adaptation_speed", "terrain_generalisation")
 """Scored dimensions, in the order of the paper's radar chart."""
 RULES = {
-    "smoothness": "paired_delta",
-    "effort_reduction": "linear",
-    "stability": "paired_delta",
-    "adaptation_speed": "convergence",
-    "terrain_generalisation": "worst_terrain",
+    "smoothness": ("paired_delta",),
+    "effort_reduction": ("linear",),
+    "stability": ("paired_delta",),
+    "adaptation_speed": ("convergence", "improvement_convergence"),
+    "terrain_generalisation": ("worst_terrain",),
 }
-"""The rule each dimension must use in a reference file of format ``olive-bench-references/1``."""
+"""The rules each dimension may use in a reference file of format ``olive-bench-references/1``
+(``convergence`` in v1, ``improvement_convergence`` from v2)."""
 DIRECTIONS = ("higher_is_better", "lower_is_better")
 CHANGES = ("absolute", "relative")
 SCORE_MIN = 0.0
@@ -205,10 +213,11 @@ def check_references(references: Any) -> list[str]:
         if not isinstance(spec, Mapping):
             continue
         where = f"dimensions.{name}"
-        if spec.get("rule") != RULES[name]:
-            problems.append(f"{where}.rule = {spec.get('rule')!r}; expected {RULES[name]!r}")
+        rule = spec.get("rule")
+        if rule not in RULES[name]:
+            problems.append(f"{where}.rule = {rule!r}; expected one of {', '.join(RULES[name])}")
             continue
-        if RULES[name] == "paired_delta":
+        if rule == "paired_delta":
             if not isinstance(spec.get("metric"), str):
                 problems.append(f"{where}.metric must name a session metric; got {spec.get('metric')!r}")
             _choice(spec, "direction", DIRECTIONS, where, problems)
@@ -216,12 +225,16 @@ def check_references(references: Any) -> list[str]:
             span = _number(spec, "span", where, problems)
             if span is not None and span <= 0.0:
                 problems.append(f"{where}.span must be > 0; got {span}")
-        elif RULES[name] == "linear":
+        elif rule == "linear":
             zero_at = _number(spec, "zero_at", where, problems)
             one_at = _number(spec, "one_at", where, problems)
             if zero_at is not None and one_at is not None and zero_at == one_at:
                 problems.append(f"{where}: zero_at and one_at must differ; both are {zero_at}")
-        elif RULES[name] == "convergence":
+        elif rule in ("convergence", "improvement_convergence"):
+            if rule == "improvement_convergence":
+                gain = _number(spec, "full_score_gain_pp", where, problems)
+                if gain is not None and gain <= 0.0:
+                    problems.append(f"{where}.full_score_gain_pp must be > 0; got {gain}")
             tol = _number(spec, "tolerance", where, problems)
             if tol is not None and tol <= 0.0:
                 problems.append(f"{where}.tolerance must be > 0; got {tol}")
@@ -327,6 +340,41 @@ def adaptation_speed_score(
     return _clip_score(1.0 - steps / float(session_walking_steps)), steps
 
 
+def improvement_gain_pp(agent_curve: list[float | None] | np.ndarray,
+                        unassisted_curve: list[float | None] | np.ndarray) -> float | None:
+    """Effort reduction gained over a session, in percentage points; None with fewer than two bins.
+
+    Per bin ``b`` the reduction is ``r_b = 100 (U_b - A_b) / U_b`` (agent ``A``, unassisted ``U``, W/kg,
+    bins of the same walking steps); the gain is the mean of the last ``max(1, B // 10)`` values of
+    ``r`` minus ``r_0``. Bins missing (None or NaN) in either curve are dropped.
+    """
+    pairs = [(float(a), float(u)) for a, u in zip(agent_curve, unassisted_curve, strict=False)
+             if a is not None and u is not None and math.isfinite(float(a)) and math.isfinite(float(u)) and u > 0]
+    if len(pairs) < 2:
+        return None
+    reduction = np.array([100.0 * (u - a) / u for a, u in pairs])
+    tail = max(1, reduction.size // 10)
+    return float(reduction[-tail:].mean() - reduction[0])
+
+
+def improvement_speed_score(agent_curve: list[float | None], unassisted_curve: list[float | None],
+                            session_walking_steps: int, tolerance: float, bin_steps: int, censored_score: float,
+                            full_score_gain_pp: float) -> tuple[float, int | None]:
+    """v2 adaptation speed: how much effort reduction a session gains, times how fast it settles.
+
+    ``score = clip(gain / full_score_gain_pp, 0, 1) * speed`` with ``gain`` from
+    :func:`improvement_gain_pp` and ``speed`` the v1 score of the agent's own curve
+    (:func:`adaptation_speed_score`). A controller that does not adapt gains nothing and scores 0;
+    one that gains ``full_score_gain_pp`` and settles in the first bin scores 1.
+    """
+    values = [v for v in agent_curve if v is not None]
+    speed, steps = adaptation_speed_score(values, session_walking_steps, tolerance, bin_steps, censored_score)
+    gain = improvement_gain_pp(agent_curve, unassisted_curve)
+    if gain is None:
+        return float(censored_score), steps
+    return _clip_score(max(gain, 0.0) / float(full_score_gain_pp) * speed), steps
+
+
 def _session_value(session: Mapping[str, Any], metric: str, role: str) -> float:
     value = session.get(metric)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -412,13 +460,15 @@ def score_session(
         )
     conv = dims["adaptation_speed"]
     bin_steps = int(agent_session.get(DEFAULT_BIN_STEPS_KEY, conv["bin_steps"]))
-    scores["adaptation_speed"], steps = adaptation_speed_score(
-        agent_session.get(conv.get("metric", "learning_curve_w_per_kg"), []),
-        session_walking_steps,
-        conv["tolerance"],
-        bin_steps,
-        conv["censored_score"],
-    )
+    metric = conv.get("metric", "learning_curve_w_per_kg")
+    if conv["rule"] == "improvement_convergence":
+        scores["adaptation_speed"], steps = improvement_speed_score(
+            agent_session.get(metric) or [], unassisted_session.get(metric) or [], session_walking_steps,
+            conv["tolerance"], bin_steps, conv["censored_score"], conv["full_score_gain_pp"])
+    else:
+        scores["adaptation_speed"], steps = adaptation_speed_score(
+            agent_session.get(metric, []), session_walking_steps, conv["tolerance"], bin_steps,
+            conv["censored_score"])
     worst = dims["terrain_generalisation"]
     terrain_scores = [effort_score(v) for v in terrain_pct.values()]
     terrain_scores += [float(worst["missing_terrain_score"])] * len(missing)
