@@ -11,8 +11,8 @@ from olive_bench.agents.phase import HipPhaseEstimator
 from olive_bench.agents.profiles import PulsePair
 
 DEFAULT_PARAMS: dict[str, float] = {
-    "flexion_onset": 0.45, "flexion_peak": 0.60, "flexion_end": 0.90, "flexion_torque": 0.6,
-    "extension_onset": 0.90, "extension_peak": 0.10, "extension_end": 0.40, "extension_torque": 0.0,
+    "flexion_onset": 0.45, "flexion_peak": 0.60, "flexion_end": 0.90, "flexion_torque": 0.8,
+    "extension_onset": 0.90, "extension_peak": 0.10, "extension_end": 0.40, "extension_torque": 0.8,
 }
 """Defaults of :class:`Static` (times: fractions of the gait cycle; torques: fractions of the limit)."""
 
@@ -33,29 +33,31 @@ class Static(ParametricAgent):
         extension_onset, extension_peak, extension_end, extension_torque: the same for the extension
             pulse (applied with a negative sign).
 
-    How the defaults were chosen: ``benchmarks/tune_static.py`` sweeps candidates built from the best
-    families of the personalisation sweep of ``benchmarks/validate_sim.py`` (flexion 45-60-90 %,
+    How the defaults were chosen: ``benchmarks/tune_static.py`` sweeps six candidates built from the
+    best families of the personalisation sweep of ``benchmarks/validate_sim.py`` (flexion 45-60-90 %,
     extension 90-10-40 %) on the training users P1-P6, flat (40 s) and course (70 s), seed 0,
     reduction (%) of the mean gross metabolic rate after 10 s against Unassisted; the defaults are the
-    candidate with the largest mean reduction: the flexion pulse alone at 0.6 of the limit (9 Nm), the
-    extension pulse disabled. Only three of the six candidates were run (the machine was shared; the
-    first row comes from ``MUJOCO_GL=egl python benchmarks/tune_static.py``, stopped after that row,
-    the other two from ``MUJOCO_GL=egl python benchmarks/tune_static.py --candidates 1,2``)::
+    candidate with the largest mean reduction: both pulses at 0.8 of the limit (12 Nm). Measured with
+    ``MUJOCO_GL=egl python benchmarks/tune_static.py`` (535 s wall, 2026-12-12)::
 
-        unassisted W/kg: P1/flat 3.483, P1/course 4.711, P2/flat 3.605, P2/course 4.799, P3/flat 3.174,
-        P3/course 5.214, P4/flat 3.154, P4/course 4.533, P5/flat 3.560, P5/course 5.353, P6/flat 3.781,
-        P6/course 6.199
-        candidate            P1/f  P2/f  P3/f  P4/f  P5/f  P6/f  P1/c   P2/c  P3/c  P4/c  P5/c  P6/c  flat course mean falls
-        flex 45-60-90 @0.6   3.40  1.22  2.93  1.78  1.72  1.01  1.75   4.88  0.16  6.72 -0.90  1.12  2.01  2.29  2.15  4
-        ext 90-10-40 @0.6    3.07 -1.56  2.80  1.06  1.54  0.21  2.62 -10.53 0.72 -0.83  0.36 11.91  1.19  0.71  0.95  8
-        flex+ext @0.4        4.59 -0.40  4.17  1.62  3.41  3.24  1.72  -3.42 1.68  0.47  0.43 -5.00  2.77 -0.69  1.04  1
+        unassisted gross metabolic rate (W/kg), mean after 10 s: P1/flat 3.483, P1/course 4.711, P2/flat
+        3.605, P2/course 4.799, P3/flat 3.174, P3/course 5.214, P4/flat 3.154, P4/course 4.449, P5/flat
+        3.560, P5/course 5.353, P6/flat 3.781, P6/course 6.199
+        candidate                  P1/f   P2/f   P3/f   P4/f   P5/f   P6/f   P1/c   P2/c   P3/c   P4/c   P5/c   P6/c   flat course   mean falls
+        flex 45-60-90 @0.6         3.40   1.22   2.93   1.78   1.72   1.01   1.75   4.88   0.16   0.76  -0.90   1.12   2.01   1.30   1.65     0
+        ext 90-10-40 @0.6          3.07  -1.56   2.80   1.06   1.54   0.21   2.62   0.05   0.72   2.57   0.36  -3.54   1.19   0.46   0.82     0
+        flex+ext @0.4              4.59  -0.40   4.17   1.62   3.41   3.24   1.72  -3.42   1.68   4.63   0.43  -5.00   2.77   0.01   1.39     0
+        flex+ext @0.6              6.55   2.66   5.06   2.81   4.85   1.70   2.62   4.16   2.66   2.39   0.33  -1.24   3.94   1.82   2.88     0
+        flex+ext @0.8              8.36   0.80   7.49   4.08   6.07   2.87   3.29   5.36   2.33  -4.10   2.16  -1.15   4.95   1.31   3.13     0
+        flex 50-65-85+ext @0.6     5.94  -0.28   6.27   3.12   4.31   1.39   3.97  -2.78   2.46  -0.66   0.86  -0.89   3.46   0.49   1.97     0
+        reduction (%) of the gross metabolic rate against Unassisted; best mean: flex+ext @0.8 (+3.13 %); wall time 535 s
 
-    Single runs move by about +/-2 % without real assistance (validate_sim's noise reference), and the
-    course runs include restarts after falls, so the ranking is weak evidence.
+    Single runs move by about +/-2 % without real assistance (validate_sim's noise reference): the
+    best two candidates (flex+ext at 0.6 and 0.8) are within that noise of each other.
     """
 
     name = "static"
-    version = "1"
+    version = "2"
 
     def __init__(self, **params: Any) -> None:
         unknown = set(params) - set(DEFAULT_PARAMS)
