@@ -80,7 +80,8 @@ def evaluate(protocol: Protocol, agents: tuple[str, ...] | list[str], results_di
     target = Path(out_dir if out_dir is not None else Path(results_dir) / "leaderboard") / protocol.name
     board_path = target / "leaderboard.json"
     build_leaderboard(Path(results_dir) / protocol.name, protocol.name, board_path, agents=list(agents),
-                      env_ids=list(protocol.env_ids), seed_indices=list(range(protocol.seeds)))
+                      env_ids=list(protocol.env_ids), seed_indices=list(range(protocol.seeds)),
+                      spec_hashes=[s.spec_hash for s in specs])
     out["leaderboard"] = board_path
     out["rendered"] = list(render(board_path, target).values())
     return out

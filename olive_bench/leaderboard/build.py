@@ -834,6 +834,7 @@ def build_leaderboard(
     env_ids: Sequence[str] | None = None,
     seed_indices: Sequence[int] | None = None,
     bootstrap: Mapping[str, Any] = DEFAULT_BOOTSTRAP,
+    spec_hashes: Iterable[str] | None = None,
 ) -> dict[str, Any]:
     """Build, validate and atomically write the leaderboard of one protocol.
 
@@ -851,6 +852,8 @@ def build_leaderboard(
         env_ids: Environment IDs the protocol defines; default: those found in the runs.
         seed_indices: Seed indices the protocol defines; default: those found in the runs.
         bootstrap: ``{"repetitions", "level", "random_state"}`` of every interval.
+        spec_hashes: Only runs of these specifications (default: every run in the folder); a sweep
+            passes its own, so results of an older card version in the same folder are left out.
 
     Returns:
         The leaderboard document written.
@@ -863,6 +866,9 @@ def build_leaderboard(
 
     refs = load_references(references) if isinstance(references, str) else dict(references)
     all_runs = load_results(results_folder)
+    if spec_hashes is not None:
+        wanted = set(spec_hashes)
+        all_runs = [r for r in all_runs if r["spec_hash"] in wanted]
     runs = [r for r in all_runs if r["spec"]["protocol"] == protocol]
     if not runs:
         found = sorted({r["spec"]["protocol"] for r in all_runs})
