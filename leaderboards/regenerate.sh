@@ -4,7 +4,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 results="$(mktemp -d)"
-rm -rf leaderboards/quick
+rm -f leaderboards/quick/leaderboard.* leaderboards/quick/*.png
 olive-bench run --protocol quick --results "$results" --out leaderboards
 olive-bench leaderboard validate leaderboards/quick/leaderboard.json
 echo "result files kept in $results"
