@@ -32,7 +32,8 @@ hysteresis, and the detector is bypassed.
 Each mode has one four-parameter profile (``<mode>_onset``, ``<mode>_peak``, ``<mode>_end`` as
 fractions of the gait cycle, ``<mode>_torque`` a signed fraction of the torque limit, flexion
 positive), applied to each leg at its own estimated phase. The walk profile is the flexion pulse of
-the Static tuning (``benchmarks/tune_static.py``); the others are set from the literature and were
+Static v1 (45-60-90 % at 0.6 of the limit, ``benchmarks/tune_static.py``; Static v2 adds an
+extension pulse, which one profile per mode cannot hold); the others are set from the literature and were
 not tuned: stair ascent and uphill walking need more hip extension work in early stance (DOMAIN.md
 sections 1-2, Montgomery and Grabowski: the hip's share of positive work rises uphill), so climb and
 slope assist extension from late swing through mid-stance; on cobblestones the walk profile is kept at
