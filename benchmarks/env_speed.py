@@ -49,26 +49,25 @@ if hasattr(os, "sched_setaffinity") and hasattr(os, "sched_getaffinity"):
     except OSError:
         PINNED_CPU = None
 
-import argparse  # noqa: E402
-import gc  # noqa: E402
-import json  # noqa: E402
-import platform  # noqa: E402
-import resource  # noqa: E402
-import shlex  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from dataclasses import asdict, dataclass, field  # noqa: E402
-from typing import Any  # noqa: E402
+import argparse
+import gc
+import json
+import platform
+import resource
+import shlex
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
 
-import numpy as np  # noqa: E402
+import gymnasium as gym
+import mujoco
+import numpy as np
 
-import gymnasium as gym  # noqa: E402
-import mujoco  # noqa: E402
-
-import olive_bench  # noqa: E402  (registers the olive_bench/* IDs)
-from olive_bench.envs.registration import env_id  # noqa: E402
-from olive_bench.sim.simulator import CONTROL_PERIOD_S, SUBSTEPS  # noqa: E402
-from olive_bench.specs import terrain_names, user_names  # noqa: E402
+import olive_bench
+from olive_bench.envs.registration import env_id
+from olive_bench.sim.simulator import CONTROL_PERIOD_S, SUBSTEPS
+from olive_bench.specs import terrain_names, user_names
 
 DEFAULT_TERRAINS = ("flat", "slope", "stairs", "uneven", "course")
 TARGETS_RTF = {"flat": 50.0, "uneven": 20.0}
@@ -259,7 +258,7 @@ def measure(env_name: str, label: str, policy: str, terrain: str | None, seconds
     is_olive = hasattr(base, "sim")
     dt = CONTROL_PERIOD_S if is_olive else float(base.dt)
     substeps = SUBSTEPS if is_olive else int(base.frame_skip)
-    n = max(1, int(round(seconds / dt)))
+    n = max(1, round(seconds / dt))
     row = Row(env=label, policy=policy, terrain=terrain, control_dt_s=dt, steps=n,
               first_reset_s=first_reset, mj_steps_per_control_step=substeps)
 

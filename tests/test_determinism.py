@@ -74,7 +74,7 @@ def test_vector_envs_sync_and_async_agree_with_single_envs() -> None:
         venv = gym.make_vec(eid, num_envs=2, vectorization_mode=mode)
         obs, infos = venv.reset(seed=[11, 12])
         for _ in range(10):
-            obs, rew, term, trunc, infos = venv.step(np.zeros((2, 2), dtype=np.float32))
+            obs, _rew, _term, _trunc, infos = venv.step(np.zeros((2, 2), dtype=np.float32))
         venv.close()
         assert obs.shape == (2, 30)
         assert np.array_equal(obs, np.stack(single)), mode

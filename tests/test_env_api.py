@@ -61,7 +61,7 @@ def test_info_has_ground_truth_with_stable_names_at_every_step() -> None:
     obs, info = env.reset(seed=0)
     assert INFO_KEYS <= set(info)
     for _ in range(30):
-        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        obs, reward, _terminated, _truncated, info = env.step(env.action_space.sample())
         assert INFO_KEYS <= set(info)
         assert set(info["reward_terms"]) == set(REWARD_TERMS)
         assert all(0.0 <= v <= 1.0 for v in info["reward_terms"].values())
@@ -130,7 +130,7 @@ def test_rgb_render_where_gl_is_available() -> None:
     env.reset(seed=0)
     try:
         frame = env.render()
-    except Exception as exc:  # no usable OpenGL on this machine
+    except Exception as exc:  # noqa: BLE001 - any GL failure means no usable OpenGL on this machine
         pytest.skip(f"no software GL available: {exc}")
     assert frame.shape == (360, 480, 3) and frame.dtype == np.uint8
     assert frame.std() > 5  # not a blank image

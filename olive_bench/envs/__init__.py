@@ -18,7 +18,7 @@ _LAZY = {
     "suite": "olive_bench.envs.registration",
     "suites": "olive_bench.envs.registration",
 }
-__all__ = sorted(_LAZY)
+__all__ = ["OBSERVATION_NAMES", "OBSERVATION_SLICES", "HipExoEnv", "env_id", "register_all", "suite", "suites"]
 
 
 def __getattr__(name: str) -> Any:

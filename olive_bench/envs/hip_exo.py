@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -132,7 +132,7 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
     * v0: first release.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(
         self,
@@ -304,4 +304,4 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         }
 
 
-__all__ = ["HipExoEnv", "OBSERVATION_LAYOUT", "OBSERVATION_NAMES", "OBSERVATION_SLICES", "REWARD_TERMS"]
+__all__ = ["OBSERVATION_LAYOUT", "OBSERVATION_NAMES", "OBSERVATION_SLICES", "REWARD_TERMS", "HipExoEnv"]
