@@ -149,6 +149,14 @@ class Unassisted(ParametricAgent):
         return np.zeros(ACTION_SIZE, dtype=np.float32)
 
 
+def merge_params(defaults: dict[str, Any], given: dict[str, Any]) -> dict[str, Any]:
+    """``defaults`` updated with ``given``; a key not in ``defaults`` raises ``ValueError`` naming the valid ones."""
+    unknown = set(given) - set(defaults)
+    if unknown:
+        raise ValueError(f"unknown parameters {sorted(unknown)}; valid: {', '.join(defaults)}")
+    return {**defaults, **given}
+
+
 def check_observation(observation: np.ndarray) -> np.ndarray:
     """The observation as a float64 array of shape (30,); anything else raises ``ValueError``."""
     obs = np.asarray(observation, dtype=np.float64)

@@ -46,7 +46,13 @@ from typing import Any
 
 import numpy as np
 
-from olive_bench.agents.base import ACTION_SIZE, AgentContext, ParametricAgent, check_observation
+from olive_bench.agents.base import (
+    ACTION_SIZE,
+    AgentContext,
+    ParametricAgent,
+    check_observation,
+    merge_params,
+)
 from olive_bench.agents.phase import HipPhaseEstimator
 from olive_bench.agents.profiles import check_fraction, check_timing, profile_value
 
@@ -91,10 +97,7 @@ class RuleBased(ParametricAgent):
     version = "1"
 
     def __init__(self, **params: Any) -> None:
-        unknown = set(params) - set(DEFAULT_PARAMS)
-        if unknown:
-            raise ValueError(f"unknown parameters {sorted(unknown)}; valid: {', '.join(DEFAULT_PARAMS)}")
-        super().__init__(**{**DEFAULT_PARAMS, **params})
+        super().__init__(**merge_params(DEFAULT_PARAMS, params))
         self._build()
         self._start(0.01)
 

@@ -325,6 +325,20 @@ def _matrix(
     )
 
 
+def _single_run_interval(point: float, bootstrap: Mapping[str, Any]) -> dict[str, Any]:
+    """A degenerate interval (low = high = point) for too few runs to bootstrap."""
+    return {
+        "point": point,
+        "low": point,
+        "high": point,
+        "method": SINGLE_RUN_METHOD,
+        "level": float(bootstrap["level"]),
+        "repetitions": 0,
+        "random_state": int(bootstrap["random_state"]),
+        "widened_to_point": False,
+    }
+
+
 def _interval(scores: np.ndarray, metric: str, bootstrap: Mapping[str, Any]) -> dict[str, Any]:
     """Point estimate and interval of an aggregate, in the schema's interval format.
 
@@ -338,17 +352,7 @@ def _interval(scores: np.ndarray, metric: str, bootstrap: Mapping[str, Any]) -> 
         a percentile bound beyond the point estimate is moved to it (``widened_to_point`` true).
     """
     if scores.shape[0] < stats.MIN_BOOTSTRAP_RUNS:
-        point = stats.aggregate(scores, metric)
-        return {
-            "point": point,
-            "low": point,
-            "high": point,
-            "method": SINGLE_RUN_METHOD,
-            "level": float(bootstrap["level"]),
-            "repetitions": 0,
-            "random_state": int(bootstrap["random_state"]),
-            "widened_to_point": False,
-        }
+        return _single_run_interval(stats.aggregate(scores, metric), bootstrap)
     ci = stats.stratified_bootstrap_ci(
         scores,
         metric,
@@ -716,17 +720,7 @@ def probability_of_improvement_table(
         for second in scored[i + 1 :]:
             x, y = _effort_matrix(first), _effort_matrix(second)
             if min(x.shape[0], y.shape[0]) < stats.MIN_BOOTSTRAP_RUNS:
-                point = stats.probability_of_improvement(x, y)
-                interval = {
-                    "point": point,
-                    "low": point,
-                    "high": point,
-                    "method": SINGLE_RUN_METHOD,
-                    "level": float(bootstrap["level"]),
-                    "repetitions": 0,
-                    "random_state": int(bootstrap["random_state"]),
-                    "widened_to_point": False,
-                }
+                interval = _single_run_interval(stats.probability_of_improvement(x, y), bootstrap)
             else:
                 interval = _as_schema_interval(
                     stats.probability_of_improvement_ci(
