@@ -45,6 +45,12 @@ FALL_PITCH_ERROR_RAD = 0.6
 GUIDE_SCALE_STAIRS = (2.0, 3.0, 1.5)
 """The guide is stiffer on stairs (forward, vertical, pitch), where its help is reported, not bounded."""
 _STAIR_MODES = (1, 2)
+CATCH_SINK_M = 0.08
+"""The pelvis this far below its reference starts a catch: the guide stiffens as a harness would."""
+CATCH_HOLD_S = 1.0
+"""A catch lasts this long after the pelvis was last that far down (s)."""
+GUIDE_SCALE_CATCH = (2.0, 4.0, 3.0)
+"""Guide gain scale (forward, vertical, pitch) during a catch; its help is reported like all guide help."""
 CLOCK_WARP_PER_M = 3.0
 """Relative gait-clock rate change per metre of pelvis lead over the plan."""
 MAX_CLOCK_SLOWDOWN = 0.15
@@ -255,6 +261,7 @@ class ExoSimulator:
         self._strut_mag_prev = np.zeros(2)
         """Strut force magnitudes (N) at the last sample of the previous period."""
         self._x_ref = tg.pelvis[0]
+        self._catch_until = -1.0
 
     def step(self, command: np.ndarray) -> StepOutput:
         """Advance one control period with the hip torque ``command`` (2,), fraction of the limit.
@@ -290,7 +297,12 @@ class ExoSimulator:
                              for q_row, v_row in zip(tg.q, tg.dq)]
         ctrl[h.act_ff] = ff
         ctrl[h.act_exo] = stopped
-        self._schedule_guide(GUIDE_SCALE_STAIRS if max(modes) in _STAIR_MODES else (1.0, 1.0, 1.0))
+        if tg.pelvis[1] - pelvis[1] > CATCH_SINK_M:  # a stumble: the harness catches the sinking pelvis
+            self._catch_until = self.time + CATCH_HOLD_S
+        scale = GUIDE_SCALE_STAIRS if max(modes) in _STAIR_MODES else (1.0, 1.0, 1.0)
+        if self.time < self._catch_until:
+            scale = tuple(max(a, b) for a, b in zip(scale, GUIDE_SCALE_CATCH))
+        self._schedule_guide(scale)
         ctrl[h.act_guide] = [p + r * v for p, r, v in zip(tg.pelvis, self._guide_kv_over_kp, tg.pelvis_vel)]
 
         buf = self._physics_period()
