@@ -46,7 +46,8 @@ GUIDE_SCALE_STAIRS = (2.0, 3.0, 1.5)
 """The guide is stiffer on stairs (forward, vertical, pitch), where its help is reported, not bounded."""
 _STAIR_MODES = (1, 2)
 CATCH_SINK_M = 0.08
-"""The pelvis this far below its reference starts a catch: the guide stiffens as a harness would."""
+"""The pelvis this far below its reference starts a catch: the guide stiffens as a harness would (off
+stairs, where the guide is already stiffer)."""
 CATCH_HOLD_S = 1.0
 """A catch lasts this long after the pelvis was last that far down (s)."""
 GUIDE_SCALE_CATCH = (2.0, 4.0, 3.0)
@@ -297,12 +298,15 @@ class ExoSimulator:
                              for q_row, v_row in zip(tg.q, tg.dq)]
         ctrl[h.act_ff] = ff
         ctrl[h.act_exo] = stopped
-        if tg.pelvis[1] - pelvis[1] > CATCH_SINK_M:  # a stumble: the harness catches the sinking pelvis
+        on_stairs = max(modes) in _STAIR_MODES
+        if not on_stairs and tg.pelvis[1] - pelvis[1] > CATCH_SINK_M:  # a stumble: the harness catches it
             self._catch_until = self.time + CATCH_HOLD_S
-        scale = GUIDE_SCALE_STAIRS if max(modes) in _STAIR_MODES else (1.0, 1.0, 1.0)
-        if self.time < self._catch_until:
-            scale = tuple(max(a, b) for a, b in zip(scale, GUIDE_SCALE_CATCH))
-        self._schedule_guide(scale)
+        if on_stairs:
+            self._schedule_guide(GUIDE_SCALE_STAIRS)
+        elif self.time < self._catch_until:
+            self._schedule_guide(GUIDE_SCALE_CATCH)
+        else:
+            self._schedule_guide((1.0, 1.0, 1.0))
         ctrl[h.act_guide] = [p + r * v for p, r, v in zip(tg.pelvis, self._guide_kv_over_kp, tg.pelvis_vel)]
 
         buf = self._physics_period()
