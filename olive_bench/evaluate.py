@@ -17,19 +17,12 @@ DEFAULT_RESULTS_DIR = Path("olive-bench-results")
 
 
 def available_agents(folder: str | None = None) -> tuple[str, ...]:
-    """Cards that can run here: not privileged, and every module their class needs is importable."""
+    """Cards whose agent class's module is importable here (privileged agents are refused later, by the
+    leaderboard)."""
     from olive_bench.agents.cards import card_names, load_card
 
-    names = []
-    for name in card_names(folder):
-        card = load_card(name, folder)
-        module = card.class_path.partition(":")[0]
-        if card.params.get("privileged") or importlib.util.find_spec(module) is None:
-            continue
-        requires = card.params.get("requires", [])
-        if all(importlib.util.find_spec(r) is not None for r in requires):
-            names.append(name)
-    return tuple(names)
+    return tuple(name for name in card_names(folder)
+                 if importlib.util.find_spec(load_card(name, folder).class_path.partition(":")[0]) is not None)
 
 
 def custom_protocol(name: str, sessions: int | None = None, walking_steps: int | None = None,

@@ -26,6 +26,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from olive_bench.harness.files import write_text_atomically
 from olive_bench.harness.protocol import RunSpec
 
 RESULT_FORMAT = "olive-bench-run/1"
@@ -126,10 +127,7 @@ def result_path(results_dir: str | Path, spec: RunSpec) -> Path:
 
 def write_result(path: Path, result: dict[str, Any]) -> None:
     """Write ``result`` atomically: a reader sees the old file or the whole new one, never a part."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(result, indent=1, sort_keys=True, allow_nan=False))
-    os.replace(tmp, path)
+    write_text_atomically(path, json.dumps(result, indent=1, sort_keys=True, allow_nan=False))
 
 
 def read_result(path: str | Path, spec: RunSpec | None = None) -> dict[str, Any]:

@@ -21,7 +21,6 @@ from __future__ import annotations
 import copy
 import json
 import os
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -29,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from olive_bench.harness import stats
+from olive_bench.harness.files import write_text_atomically
 from olive_bench.leaderboard.errors import LeaderboardError
 from olive_bench.leaderboard.references import (
     DEFAULT_VERSION,
@@ -54,7 +54,6 @@ __all__ = [
     "load_results",
     "probability_of_improvement_table",
     "read_json",
-    "validate",
     "write_json_atomic",
 ]
 
@@ -90,8 +89,6 @@ SPEC_PAIRING_KEYS = ("user", "terrain", "sessions", "session_walking_steps", "ca
 PROTOCOL_KEYS = ("sessions", "session_walking_steps", "carry_over", "base_seed")
 """Spec fields that must agree between every run of a protocol."""
 JSON_INDENT = 1
-READABLE_FILE_MODE = 0o644
-"""Mode of written files (``mkstemp`` creates them owner-only)."""
 BUILDER = "olive_bench.leaderboard.build.build_leaderboard"
 
 TaskKey = tuple[str, int, int]
@@ -140,21 +137,8 @@ def write_json_atomic(document: Any, out_path: str | os.PathLike[str]) -> Path:
     Returns:
         The destination path.
     """
-    target = Path(out_path)
-    target.parent.mkdir(parents=True, exist_ok=True)
     text = json.dumps(document, indent=JSON_INDENT, allow_nan=False) + "\n"
-    handle, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp_name, READABLE_FILE_MODE)
-        os.replace(tmp_name, target)
-    except BaseException:
-        Path(tmp_name).unlink(missing_ok=True)
-        raise
-    return target
+    return write_text_atomically(out_path, text)
 
 
 def _session_index_problems(run: Mapping[str, Any]) -> list[str]:
@@ -931,22 +915,3 @@ def build_leaderboard(
     write_json_atomic(document, out_path)
     return document
 
-
-def validate(
-    path: str | os.PathLike[str], references_folder: str | os.PathLike[str] | None = None
-) -> dict[str, Any]:
-    """Validate a leaderboard file; see :func:`olive_bench.leaderboard.validation.validate`.
-
-    Args:
-        path: Leaderboard JSON file.
-        references_folder: Folder of committed reference files (default: the repo's).
-
-    Returns:
-        The parsed, valid document.
-
-    Raises:
-        LeaderboardError: Listing every problem.
-    """
-    from olive_bench.leaderboard.validation import validate as _validate
-
-    return _validate(path, references_folder)

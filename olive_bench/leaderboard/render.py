@@ -19,14 +19,14 @@ listed last. matplotlib is imported inside the plotting functions (``Agg`` canva
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from olive_bench.leaderboard.build import READABLE_FILE_MODE, read_json
+from olive_bench.harness.files import write_atomically, write_text_atomically
+from olive_bench.leaderboard.build import read_json
 from olive_bench.leaderboard.references import DIMENSIONS
 from olive_bench.leaderboard.validation import validate
 
@@ -311,16 +311,7 @@ def _grouped_bars(
 
 def _save(fig: Any, path: Path) -> Path:
     """Save a figure atomically as PNG."""
-    handle, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(handle)
-    try:
-        fig.savefig(tmp, dpi=FIGURE_DPI, format="png", bbox_inches="tight")
-        os.chmod(tmp, READABLE_FILE_MODE)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_atomically(path, lambda tmp: fig.savefig(tmp, dpi=FIGURE_DPI, format="png", bbox_inches="tight"))
 
 
 def _plotted(document: Mapping[str, Any]) -> list[Mapping[str, Any]]:
@@ -454,12 +445,7 @@ def render(
     folder.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
     md_path = folder / MARKDOWN_FILE
-    handle, tmp = tempfile.mkstemp(prefix=f".{MARKDOWN_FILE}.", suffix=".tmp", dir=folder)
-    with os.fdopen(handle, "w", encoding="utf-8") as fh:
-        fh.write(markdown(document))
-    os.chmod(tmp, READABLE_FILE_MODE)
-    os.replace(tmp, md_path)
-    written[MARKDOWN_FILE] = md_path
+    written[MARKDOWN_FILE] = write_text_atomically(md_path, markdown(document))
     for name in FIGURES:
         written[name] = _FIGURE_WRITERS[name](document, folder / name)
     return written
