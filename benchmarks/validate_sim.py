@@ -17,12 +17,13 @@ file or typed in. The five sections follow the issue's 'Validation envelope':
    a MuJoCo warning is counted; after a fall or a NaN the session restarts from a new seed until the
    time is used.
 3. **Assistance signal** on P1, flat: the unassisted hip-moment profile of section 1 (per side,
-   50 bins, Nm) scaled to a 0.2 Nm/kg peak is commanded from the current gait phase, and so is its
-   negation; 60 s per condition from the same seed. Net metabolic rate (gross minus the basal
+   50 bins, Nm; its mean and first ``ASSIST_HARMONICS`` harmonics) scaled to a 0.2 Nm/kg peak is
+   commanded from the current gait phase, and so is its negation; 60 s per condition from the same
+   seed. The raw 50-bin profile at the same peak, and its negation, are run and reported too. Net metabolic rate (gross minus the basal
    1.2 W/kg) over the last 30 s against zero torque: reduction = 100 (C_zero - C) / C_zero (%).
 4. **Personalisation**: a grid of 24 four-parameter timing profiles (DOMAIN.md section 2; see
-   ``sweep_grid``) on P1-P6, flat, 40 s per run, net metabolic reduction over 10-40 s against zero
-   torque for the same user and seed. It passes if no single profile comes within 2 percentage
+   ``sweep_grid``) on P1-P6, flat, 130 s per run, net metabolic reduction over 10-130 s against
+   zero torque for the same user and seed. It passes if no single profile comes within 2 percentage
    points of every user's own best. A run with random dither within +/-1 % of the torque limit is
    reported per user as the sweep's noise reference (its apparent 'reduction'), not checked.
 5. **Non-stationarity**: (a) fatigue: P1, flat, zero torque for 2 x ``--minutes`` (20 min by
@@ -68,7 +69,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from olive_bench.agents.profiles import smoothstep, timing_profile  # noqa: F401 - re-exported
+from olive_bench.agents.profiles import periodic_harmonics, smoothstep, timing_profile  # noqa: F401 - re-exported
 
 # ---------------------------------------------------------------------------- constants
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -112,11 +113,20 @@ ASSIST_RUN_S = 60.0
 ASSIST_WINDOW_S = 30.0
 """Metabolic rate and EMG are averaged over the last ASSIST_WINDOW_S of each run (s)."""
 ASSIST_MIN_REDUCTION_PCT = 8.0
+ASSIST_HARMONICS = 8
+"""Harmonics of the phase-averaged unassisted hip moment kept in the assistance profile. The raw 50-bin
+average carries a one-bin heel-strike spike (about 1.0 Nm/kg on P1) that would set the 0.2 Nm/kg peak and
+shrink the rest of the profile to about 0.1 Nm/kg; eight harmonics keep the pattern (extensor in early
+stance, flexor in late stance and swing, extensor in late swing) and drop that transient. The raw profile
+at the same peak is run too and reported, not checked."""
+ASSIST_CONDITIONS = ("zero", "profile", "negated", "raw_profile", "raw_negated")
 
 # section 4
-SWEEP_RUN_S = 40.0
-SWEEP_WINDOW_S = 30.0
-"""The sweep averages over the last 30 s of each 40 s run (10-40 s after the reset)."""
+SWEEP_RUN_S = 130.0
+SWEEP_WINDOW_S = 120.0
+"""The sweep averages over the last 120 s of each 130 s run (10-130 s after the reset). The simulated
+gait is chaotic: a 1 % torque dither changes a 30 s mean of net metabolic rate by up to 2 % for some users
+(P2, P5), as much as the differences the sweep looks for; 120 s windows halve that noise."""
 PERSONALISATION_MARGIN_PP = 2.0
 DITHER = "dither"
 DITHER_FRACTION = 0.01
@@ -557,20 +567,29 @@ def plan_tasks(args: argparse.Namespace, robust_users: tuple[str, ...], terrains
     return tasks
 
 
-def assist_gain(gait_flat: dict[str, Any]) -> tuple[np.ndarray, float]:
-    """The unassisted hip-moment profile (2, 50) in Nm and the gain k that makes its peak 0.2 Nm/kg."""
+def assist_gain(gait_flat: dict[str, Any], harmonics: int | None = ASSIST_HARMONICS) -> tuple[np.ndarray, float]:
+    """The unassisted hip-moment profile (2, 50) in Nm and the gain k that makes its peak 0.2 Nm/kg.
+
+    ``harmonics``: keep the profile's mean and first ``harmonics`` harmonics (None: the raw bins).
+    """
     bio = np.asarray(gait_flat["hip_moment_nm"], dtype=float)
     if bio.shape != (2, N_BINS) or not np.isfinite(bio).all():
         raise ValueError(f"the unassisted hip-moment profile must be a finite (2, {N_BINS}) array (empty "
                          f"phase bins?); got shape {bio.shape}")
+    if harmonics is not None:
+        bio = periodic_harmonics(bio, harmonics)
     return bio, ASSIST_PEAK_NM_PER_KG * gait_flat["mass_kg"] / float(np.abs(bio).max())
 
 
 def assist_tasks(gait_flat: dict[str, Any], seed: int) -> list[dict[str, Any]]:
-    """Section 3's three runs, built from the unassisted flat profile: zero, profile and negated profile."""
+    """Section 3's runs, built from the unassisted flat profile: zero torque, the profile and its negation
+    (checked), and the raw-bin profile and its negation at the same peak (reported)."""
     bio, k = assist_gain(gait_flat)
+    raw, k_raw = assist_gain(gait_flat, harmonics=None)
     specs = {"zero": {"kind": "zero"}, "profile": {"kind": "table", "table_nm": (k * bio).tolist()},
-             "negated": {"kind": "table", "table_nm": (-k * bio).tolist()}}
+             "negated": {"kind": "table", "table_nm": (-k * bio).tolist()},
+             "raw_profile": {"kind": "table", "table_nm": (k_raw * raw).tolist()},
+             "raw_negated": {"kind": "table", "table_nm": (-k_raw * raw).tolist()}}
     run_seed = task_seed(seed, "assist")
     return [{"key": f"assist/P1/flat/{name}", "kind": "controlled", "user": REFERENCE_USER, "terrain": "flat",
              "controller": spec, "condition": name, "gain": k, "seconds": ASSIST_RUN_S,
@@ -604,7 +623,7 @@ def follow_up_tasks(task: dict[str, Any], res: dict[str, Any], seed: int,
             return assist_tasks(res, seed)
         except Exception as exc:  # noqa: BLE001 - reported as the runs' error
             reason = f"cannot build section 3's runs: {error_summary(exc)}"
-    for name in ("zero", "profile", "negated"):
+    for name in ASSIST_CONDITIONS:
         results[f"assist/P1/flat/{name}"] = {"ok": False, "error": reason, "wall_s": 0.0}
     print(f"      {reason}", flush=True)
     return []
@@ -860,11 +879,13 @@ def reduction_pct(c_ref: float, c: float) -> float:
 
 def section_assist(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], list[Check]]:
     """Section 3: assistance with the user's own profile and with its negation against zero torque."""
-    runs = {name: need(results, f"assist/P1/flat/{name}") for name in ("zero", "profile", "negated")}
+    runs = {name: need(results, f"assist/P1/flat/{name}") for name in ASSIST_CONDITIONS}
     c0, e0 = runs["zero"]["net_metabolic_w_per_kg"], runs["zero"]["emg_mvc"]
     gait = need(results, f"gait/{REFERENCE_USER}/flat")
     _, k = assist_gain(gait)
-    fig: dict[str, Any] = {"gain": k, "peak_nm": ASSIST_PEAK_NM_PER_KG * gait["mass_kg"],
+    _, k_raw = assist_gain(gait, harmonics=None)
+    fig: dict[str, Any] = {"gain": k, "raw_gain": k_raw, "harmonics": ASSIST_HARMONICS,
+                           "peak_nm": ASSIST_PEAK_NM_PER_KG * gait["mass_kg"],
                            "bio_hip_moment_nm": gait["hip_moment_nm"]}
     for name, r in runs.items():
         fig[name] = {"net_metabolic_w_per_kg": r["net_metabolic_w_per_kg"], "emg_mvc": r["emg_mvc"],
@@ -887,13 +908,15 @@ def section_assist(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], 
 
 def print_assist(fig: dict[str, Any]) -> None:
     print(f"  P1 flat, {ASSIST_RUN_S:.0f} s per condition from the same seed; means over the last "
-          f"{ASSIST_WINDOW_S:.0f} s; profile = k * unassisted hip moment, k = {fig['gain']:.4f} "
-          f"(peak {ASSIST_PEAK_NM_PER_KG} Nm/kg = {fig['peak_nm']:.2f} Nm)")
-    print(f"  {'condition':<10} {'net met W/kg':>12} {'reduction %':>11} {'EMG MVC':>9} {'EMG chg %':>9} "
+          f"{ASSIST_WINDOW_S:.0f} s; profile = k * unassisted hip moment (mean + {fig['harmonics']} "
+          f"harmonics), k = {fig['gain']:.4f}; raw_* = k_raw * the raw 50-bin moment, k_raw = "
+          f"{fig['raw_gain']:.4f} (reported, not checked); every peak {ASSIST_PEAK_NM_PER_KG} Nm/kg = "
+          f"{fig['peak_nm']:.2f} Nm")
+    print(f"  {'condition':<11} {'net met W/kg':>12} {'reduction %':>11} {'EMG MVC':>9} {'EMG chg %':>9} "
           f"{'|hip tau| Nm':>12} {'exo RMS Nm':>10} {'falls':>5}")
-    for name in ("zero", "profile", "negated"):
+    for name in ASSIST_CONDITIONS:
         r = fig[name]
-        print(f"  {name:<10} {r['net_metabolic_w_per_kg']:12.4f} {r['reduction_pct']:11.2f} "
+        print(f"  {name:<11} {r['net_metabolic_w_per_kg']:12.4f} {r['reduction_pct']:11.2f} "
               f"{r['emg_mvc']:9.4f} {r['emg_change_pct']:9.2f} {r['hip_torque_abs_nm']:12.2f} "
               f"{r['exo_torque_rms_nm']:10.2f} {r['falls']:5d}")
     print(f"  EMG direction matches (lower with assistance, higher with the negated profile): "

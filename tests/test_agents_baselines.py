@@ -10,7 +10,7 @@ import olive_bench  # noqa: F401 - registers the environments
 from olive_bench.agents.base import Agent, AgentContext
 from olive_bench.agents.cards import build_agent
 from olive_bench.agents.phase import HipPhaseEstimator, phase_error
-from olive_bench.agents.profiles import profile_value, timing_profile
+from olive_bench.agents.profiles import periodic_harmonics, profile_value, timing_profile
 from olive_bench.agents.rule_based import RuleBased
 from olive_bench.agents.static import Static
 
@@ -184,3 +184,15 @@ def test_rule_based_follows_the_context_slice() -> None:
 def test_bad_constructor_values_raise(cls: type, kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         cls(**kwargs)
+
+
+def test_periodic_harmonics_keeps_low_harmonics_and_drops_a_spike() -> None:
+    phase = np.arange(50) / 50
+    smooth = 2.0 + np.sin(2 * np.pi * phase) + 0.5 * np.cos(2 * np.pi * 3 * phase)
+    spiky = smooth.copy()
+    spiky[5] += 10.0
+    assert periodic_harmonics(smooth, 3) == pytest.approx(smooth, abs=1e-12)
+    assert periodic_harmonics(spiky, 3).max() < smooth.max() + 1.5  # the one-bin spike is spread thin
+    assert periodic_harmonics(spiky, 0) == pytest.approx(np.full(50, spiky.mean()))
+    with pytest.raises(ValueError, match=r"harmonics must be in \[0, 25\]"):
+        periodic_harmonics(smooth, 26)

@@ -7,6 +7,7 @@ terrain and torque condition, the personalisation sweep) come from ``benchmarks/
 import numpy as np
 import pytest
 
+from olive_bench.agents.profiles import periodic_harmonics
 from olive_bench.sim.physiology import BASAL_W_PER_KG
 from olive_bench.sim.simulator import ExoSimulator
 
@@ -111,10 +112,11 @@ def test_random_torque_never_makes_nan_or_falls(terrain: str) -> None:
 
 
 def test_assistance_lowers_effort_and_resistance_raises_it(p1_flat) -> None:
-    """A profile proportional to the user's own hip moment (peak 0.2 Nm/kg) lowers net metabolic
-    effort, the negated profile raises it, and mean EMG moves the same way."""
+    """A profile proportional to the user's own hip moment (its first 8 harmonics, peak 0.2 Nm/kg) lowers
+    net metabolic effort, the negated profile raises it, and mean EMG moves the same way."""
     m = float(p1_flat["mass"])
-    bio = phase_average(p1_flat["hip_tau"][500:], p1_flat["phase"][500:], smooth=False)
+    raw = phase_average(p1_flat["hip_tau"][500:], p1_flat["phase"][500:], smooth=False)
+    bio = periodic_harmonics(raw, 8)
     profile = bio * (0.2 * m / np.abs(bio).max()) / 15.0  # fraction of the 15 Nm limit
 
     def follow(sign: float):

@@ -103,3 +103,28 @@ class PulsePair:
     def __call__(self, phase: float) -> float:
         """Torque (fraction of the limit, flexion positive) at ``phase`` (fraction of the cycle)."""
         return sum(profile_value(phase, *p) for p in self.pulses if p[3] != 0.0)
+
+
+def periodic_harmonics(table: np.ndarray, harmonics: int) -> np.ndarray:
+    """A periodic table's mean plus its first ``harmonics`` Fourier harmonics along the last axis.
+
+    Gait curves are conventionally described by a few harmonics per stride; keeping them drops
+    single-bin transients (a heel-strike spike in a phase-averaged torque) and keeps the pattern.
+
+    Args:
+        table: (..., n) values at n equally spaced phases of one cycle.
+        harmonics: number of harmonics kept, 0 <= harmonics <= n // 2 (0 keeps only the mean).
+
+    Returns:
+        Array of the shape of ``table`` (float64), in its unit.
+
+    Raises:
+        ValueError: when ``harmonics`` is outside [0, n // 2].
+    """
+    values = np.asarray(table, dtype=float)
+    n = values.shape[-1]
+    if not 0 <= harmonics <= n // 2:
+        raise ValueError(f"harmonics must be in [0, {n // 2}] for a table of {n} phases; got {harmonics}")
+    spectrum = np.fft.rfft(values, axis=-1)
+    spectrum[..., harmonics + 1:] = 0.0
+    return np.fft.irfft(spectrum, n=n, axis=-1)
