@@ -57,8 +57,10 @@ PELVIS_LEAD = 0.6
 """At a heel strike the pelvis is this fraction of the step from the trailing to the leading ankle."""
 KNEE_REACH = 0.992
 """Hip-to-ankle distance at mid-stance as a fraction of the straight leg (about 10 deg knee flexion)."""
-SWING_CLEARANCE_M = (0.03, 0.07, 0.06, 0.04, 0.04)
-"""Minimum sole clearance in swing, per gait mode (m)."""
+SWING_CLEARANCE_M = (0.02, 0.07, 0.06, 0.04, 0.04)
+"""Minimum sole clearance in swing, per gait mode (m), reached at mid-swing. Level ground: 2 cm, as
+people's minimum toe clearance is 1-2 cm (SIM_NOTES.md); a 3 cm demand made the clearance search flex
+P1's swing hip to 42 deg, above the normative 34-37 deg (DOMAIN.md section 1)."""
 COBBLES_CLEARANCE_M = 0.05
 """Minimum sole clearance in swing over cobblestones (m): people lift their feet higher on rough ground."""
 STAIR_CADENCE_SCALE = 0.78
