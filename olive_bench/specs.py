@@ -43,6 +43,9 @@ class GaitTraits:
     swing_timing: float
     """Shift of the swing's knee and hip flexion peaks (fraction of the gait cycle; normative 0): people
     differ in when they pull the leg through, and so in when assistance helps them most."""
+    step_length_cv: float
+    """Stride-to-stride variability: coefficient of variation of the wanted step length off stairs, drawn
+    per step from the session's seed (healthy adults about 0.02 including timing; see GaitPlanner)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -222,6 +225,7 @@ def _load_user(name: str, folder: str | None) -> UserSpec:
             stance_fraction=_take(path, g, "stance_fraction", 0.52, 0.72),
             step_asymmetry=_take(path, g, "step_asymmetry", -0.25, 0.25),
             swing_timing=_take(path, g, "swing_timing", -0.06, 0.06),
+            step_length_cv=_take(path, g, "step_length_cv", 0.0, 0.05),
         ),
         physiology=PhysiologyTraits(
             strength_left=_take(path, p, "strength_left", 0.2, 2.0),

@@ -77,12 +77,15 @@ def test_hip_extensor_moment_and_rms_near_normative(p1_flat) -> None:
     assert rms < 0.6
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: the simulated user's late-stance hip flexor moment peaks "
-                   "near 0.4 Nm/kg, below the normative 0.5-1.2 Nm/kg (issue note)")
+@pytest.mark.xfail(strict=True, reason="known defect: in this 30 s run's 6 %-smoothed profile the simulated user's "
+                   "late-stance hip flexor moment peaks at 0.36 Nm/kg on the left, below the normative 0.5-1.2 (issue note)")
 def test_hip_flexor_moment_near_normative(p1_flat) -> None:
+    """DOMAIN.md section 2: the late-stance hip flexor moment peaks at 0.5-1.2 Nm/kg (searched over
+    30-70 % of the cycle, so a heel-strike transient cannot stand in for it)."""
     profile = phase_average(p1_flat["hip_tau"][500:], p1_flat["phase"][500:]) / p1_flat["mass"]
+    late_stance = slice(int(0.3 * BINS), int(0.7 * BINS))
     for side in (0, 1):
-        assert 0.5 <= profile[side].max() <= 1.2
+        assert 0.5 <= profile[side, late_stance].max() <= 1.2
 
 
 def test_guide_carries_little_weight_on_level_ground(p1_flat) -> None:

@@ -6,8 +6,13 @@ Per control step (100 Hz) the planner gives, for the end of the coming control p
   * each leg's ankle and foot-pitch target, from the planned footfalls, turned into hip, knee and
     ankle set-points by two-link inverse kinematics.
 Footfalls are planned one step ahead on the actual terrain: one stair tread per step on stairs, a
-step length from the user's speed and cadence elsewhere, never with the foot across a riser. Swing
-feet lift clear of the highest surface between lift-off and landing.
+step length from the user's speed and cadence elsewhere, never with the foot across a riser. Off
+stairs each wanted step length varies from step to step (the user's ``step_length_cv``, drawn from
+the session's seed), so that no two sessions walk identically and a zero-torque session is a typical
+one, not a single locked pattern: without it the deterministic walker settled into a pattern whose
+effort differed by up to 2.5 % from that of the same walk with a 1 % torque dither. Step timing does
+not vary: a 1 % variation of step time made the walker stumble within a minute. Swing feet lift
+clear of the highest surface between lift-off and landing.
 
 Torques come from three parts, all applied inside MuJoCo: a PD servo per joint (the user's reflexive
 feedback, whose effort counts as co-contraction), a body-weight-support feedforward from the planned
@@ -57,10 +62,11 @@ PELVIS_LEAD = 0.6
 """At a heel strike the pelvis is this fraction of the step from the trailing to the leading ankle."""
 KNEE_REACH = 0.992
 """Hip-to-ankle distance at mid-stance as a fraction of the straight leg (about 10 deg knee flexion)."""
-SWING_CLEARANCE_M = (0.02, 0.07, 0.06, 0.04, 0.04)
-"""Minimum sole clearance in swing, per gait mode (m), reached at mid-swing. Level ground: 2 cm, as
-people's minimum toe clearance is 1-2 cm (SIM_NOTES.md); a 3 cm demand made the clearance search flex
-P1's swing hip to 42 deg, above the normative 34-37 deg (DOMAIN.md section 1)."""
+SWING_CLEARANCE_M = (0.03, 0.07, 0.06, 0.04, 0.04)
+"""Minimum sole clearance in swing, per gait mode (m), reached at mid-swing. People's minimum toe
+clearance on level ground is 1-2 cm (SIM_NOTES.md), but with 2 cm the walker stumbled on the course's
+stair-top landing in 15 of 27 zero-torque runs of 40 s (9 users x 3 seeds) against 4 of 27 with 3 cm;
+the price is a swing hip peak of about 42 deg, above the normative 34-37 deg (DOMAIN.md section 1)."""
 COBBLES_CLEARANCE_M = 0.05
 """Minimum sole clearance in swing over cobblestones (m): people lift their feet higher on rough ground."""
 STAIR_CADENCE_SCALE = 0.78
@@ -206,6 +212,9 @@ class GaitPlanner:
         self._knee_peak_phase = 0.72 + g.swing_timing
         self._hip_peak_phase = 0.88 + g.swing_timing
         self.asymmetry = g.step_asymmetry
+        self.step_length_cv = g.step_length_cv
+        self._variability_rng = np.random.default_rng(0)
+        """Draws each step's length variation; a session's own stream is given to ``reset``."""
         # sole points relative to the ankle in the foot frame (x forward, z up)
         self.heel = (dims.heel_x_m, -dims.sole_z_m)
         self.ball = (dims.ball_x_m, -dims.sole_z_m)
@@ -267,8 +276,14 @@ class GaitPlanner:
         xs = prev.x + self._candidate_dx
         idx = terrain.index(xs)
         kinds = terrain.kind_code[idx]
-        level = min(max(self.level_step_m, last_len - MAX_STEP_SHORTENING_M), last_len + MAX_STEP_LENGTHENING_M)
-        slope = min(max(self.level_step_m * SLOPE_STEP_SCALE, last_len - MAX_STEP_SHORTENING_M),
+        # the person's own stride-to-stride variation of the wanted length (+/- 3 standard deviations), not
+        # where the ground changes within two steps: there people place their feet by sight
+        vary = 1.0 + self.step_length_cv * min(max(float(self._variability_rng.standard_normal()), -3.0), 3.0)
+        ahead = terrain.kind_code[terrain.index(np.array([prev.x + 2.0 * self.level_step_m]))[0]]
+        if ahead != terrain.kind_code[prev_i]:
+            vary = 1.0
+        level = min(max(self.level_step_m * vary, last_len - MAX_STEP_SHORTENING_M), last_len + MAX_STEP_LENGTHENING_M)
+        slope = min(max(self.level_step_m * SLOPE_STEP_SCALE * vary, last_len - MAX_STEP_SHORTENING_M),
                     last_len + MAX_STEP_LENGTHENING_M)
         want = np.where(kinds == _SLOPE, slope, level)
         if terrain.kind_code[prev_i] == _STAIRS:
@@ -298,8 +313,13 @@ class GaitPlanner:
         t = prev.t + min(max(self._step_duration(mode, side), last_dt - MAX_STEP_TIME_CHANGE_S), last_dt + MAX_STEP_TIME_CHANGE_S)
         self.footfalls.append(Footfall(t, best, z, pitch, side, mode))
 
-    def reset(self, x0: float) -> GaitTargets:
-        """Start walking with the pelvis at ``x0`` (m) at the instant of a right heel strike."""
+    def reset(self, x0: float, rng: np.random.Generator | None = None) -> GaitTargets:
+        """Start walking with the pelvis at ``x0`` (m) at the instant of a right heel strike.
+
+        ``rng`` draws the step-length variation of the coming steps (None: keep the current stream).
+        """
+        if rng is not None:
+            self._variability_rng = rng
         L = self.level_step_m
         self.footfalls = []
         zl, pl = self._foot_pose_on_ground(x0 - 0.5 * L, 0)
@@ -424,7 +444,9 @@ class GaitPlanner:
             aq = _via_peak(phase, 0.62, 0.76, _ANKLE_PUSH_OFF_RAD, 0.0, _ANKLE_SWING_RAD, q1[2], stride)
         lift_off = self.stance_fraction
         if lift_off + 0.01 < phase < 0.92:
-            peak = COBBLES_CLEARANCE_M if self.terrain.span_at(nxt.x).segment.kind == "cobbles" else SWING_CLEARANCE_M[nxt.mode]
+            # over stones when either foothold is on them; at a change of gait mode the higher demand
+            on_stones = "cobbles" in (self.terrain.span_at(f.x).segment.kind, self.terrain.span_at(nxt.x).segment.kind)
+            peak = COBBLES_CLEARANCE_M if on_stones else max(SWING_CLEARANCE_M[nxt.mode], SWING_CLEARANCE_M[f.mode])
             clearance = peak * math.sin(math.pi * (phase - lift_off) / (0.94 - lift_off))
             for _ in range(12):
                 if self._sole_gap(hip, pelvis_pitch, hq, kq, aq, side) >= clearance:

@@ -249,14 +249,17 @@ class ExoSimulator:
         self.emg.reset(rng)
         self.sensors.reset(rng)
         self.memory.copy_from(_warm_memory(self.user, self.device, self.terrain_spec))
-        self._begin()
+        self._begin(rng.spawn(1)[0])
         return self.step(np.zeros(2))
 
-    def _begin(self) -> None:
-        """Put the walker at the start of the lap in the pose of a right heel strike."""
+    def _begin(self, gait_rng: np.random.Generator | None = None) -> None:
+        """Put the walker at the start of the lap in the pose of a right heel strike.
+
+        ``gait_rng``: the session's stream of stride-to-stride variation (None: continue the current one).
+        """
         mujoco.mj_resetData(self.model, self.data)
         self.time = self.clock = self.lap_offset = 0.0
-        tg = self.planner.reset(START_X_M)
+        tg = self.planner.reset(START_X_M, gait_rng)
         self._set_pose(tg.q, tg.dq, tg.pelvis, tg.pelvis_vel)
         self._u_prev = [0.0, 0.0]
         self._strut_mag_prev = np.zeros(2)
