@@ -7,8 +7,8 @@ file or typed in. The five sections follow the issue's 'Validation envelope':
    speed from the CoM x position (m/s); phase-averaged hip angle (deg, 50 bins of each leg's own gait
    phase, both legs averaged) against DOMAIN.md section 1 (peak extension -2 to -10 deg at 52-56 %,
    peak flexion 34 to 37 deg at 87-90 %, with a printed tolerance); phase-averaged hip moment peaks
-   (Nm/kg, flexion positive: the extensor peak is the most negative value, the flexor peak the most
-   positive; each 0.5-1.2 Nm/kg in magnitude); RMS of the human hip torque (Nm/kg, below 0.6); RMS of
+   (Nm/kg, flexion positive: the extensor peak is the most negative value in 0-30 % of the cycle, the
+   flexor peak the most positive in 30-70 %; each 0.5-1.2 Nm/kg in magnitude); RMS of the human hip torque (Nm/kg, below 0.6); RMS of
    the pelvis guide's vertical force (% of body weight m g, below 10 % on flat, slope and uneven
    ground; stairs and course are reported without a bound).
 2. **Robustness**: every user on every terrain walks ``--minutes`` simulated minutes under zero
@@ -101,6 +101,10 @@ ANGLE_TOLERANCE_DEG = 3.0
 PHASE_TOLERANCE = 0.04
 """Allowed excursion of a peak's timing beyond its normative band (fraction of the gait cycle: 2 bins)."""
 MOMENT_PEAK_NM_PER_KG = (0.5, 1.2)
+EXTENSOR_WINDOW = (0.0, 0.3)
+FLEXOR_WINDOW = (0.3, 0.7)
+"""Phases searched for the stance extensor peak (normative 2-12 %) and the late-stance flexor peak
+(normative 50-56 %): a heel-strike transient or a late-swing moment cannot stand in for either."""
 HIP_TORQUE_RMS_MAX_NM_PER_KG = 0.6
 GUIDE_VERTICAL_MAX_FRACTION = 0.10
 """Bound on the guide's vertical force RMS as a fraction of body weight (mass * g)."""
@@ -727,10 +731,13 @@ def phase_in_band(ph: float, lo: float, hi: float, tol: float) -> bool:
     return d <= half + 1e-9
 
 
-def peak(profile: list[float], largest: bool) -> tuple[float, float]:
-    """(value, phase at the bin centre) of a profile's maximum (``largest``) or minimum."""
+def peak(profile: list[float], largest: bool, window: tuple[float, float] = (0.0, 1.0)) -> tuple[float, float]:
+    """(value, phase at the bin centre) of a profile's maximum (``largest``) or minimum, searched over the
+    bins whose centres lie in ``window`` (fractions of the gait cycle)."""
     p = np.asarray(profile, dtype=float)
-    i = int(np.nanargmax(p) if largest else np.nanargmin(p))
+    centres = (np.arange(len(p)) + 0.5) / len(p)
+    inside = np.flatnonzero((centres >= window[0]) & (centres <= window[1]))
+    i = int(inside[np.nanargmax(p[inside]) if largest else np.nanargmin(p[inside])])
     return float(p[i]), (i + 0.5) / len(p)
 
 
@@ -756,14 +763,14 @@ def section_gait(results: dict[str, dict[str, Any]], terrains: tuple[str, ...]
         checks.append(Check("1", label, f"{100 * ph:.0f} %",
                             f"{100 * band[0]:.0f}-{100 * band[1]:.0f} % +/- {100 * PHASE_TOLERANCE:.0f}",
                             phase_in_band(ph, *band, PHASE_TOLERANCE)))
-    m_ext, m_ext_ph = peak(g["hip_moment_nm_per_kg"], largest=False)
-    m_flx, m_flx_ph = peak(g["hip_moment_nm_per_kg"], largest=True)
+    m_ext, m_ext_ph = peak(g["hip_moment_nm_per_kg"], largest=False, window=EXTENSOR_WINDOW)
+    m_flx, m_flx_ph = peak(g["hip_moment_nm_per_kg"], largest=True, window=FLEXOR_WINDOW)
     fig.update(extensor_peak_nm_per_kg=m_ext, extensor_peak_phase=m_ext_ph,
                flexor_peak_nm_per_kg=m_flx, flexor_peak_phase=m_flx_ph)
     lo, hi = MOMENT_PEAK_NM_PER_KG
-    checks.append(Check("1", "hip extensor moment peak |min|", f"{m_ext:+.2f} Nm/kg @ {100 * m_ext_ph:.0f} %",
+    checks.append(Check("1", f"hip extensor moment peak |min| in {EXTENSOR_WINDOW[0]:.0%}-{EXTENSOR_WINDOW[1]:.0%}", f"{m_ext:+.2f} Nm/kg @ {100 * m_ext_ph:.0f} %",
                         f"{lo}-{hi} Nm/kg", in_band(abs(m_ext), lo, hi)))
-    checks.append(Check("1", "hip flexor moment peak max", f"{m_flx:+.2f} Nm/kg @ {100 * m_flx_ph:.0f} %",
+    checks.append(Check("1", f"hip flexor moment peak max in {FLEXOR_WINDOW[0]:.0%}-{FLEXOR_WINDOW[1]:.0%}", f"{m_flx:+.2f} Nm/kg @ {100 * m_flx_ph:.0f} %",
                         f"{lo}-{hi} Nm/kg", in_band(abs(m_flx), lo, hi)))
     fig["hip_torque_rms_nm_per_kg"] = g["hip_torque_rms_nm_per_kg"]
     checks.append(Check("1", "human hip torque RMS", f"{g['hip_torque_rms_nm_per_kg']:.3f} Nm/kg",
