@@ -129,15 +129,15 @@ ASSIST_CONDITIONS = ("zero", "profile", "negated", "raw_profile", "raw_negated")
 SWEEP_RUN_S = 130.0
 SWEEP_WINDOW_S = 120.0
 """The sweep averages over the last 120 s of each 130 s run (10-130 s after the reset). The simulated
-gait is chaotic: a 1 % torque dither changes a 30 s mean of net metabolic rate by up to 2 % for some users
-(P2, P5), as much as the differences the sweep looks for; 120 s windows halve that noise."""
+gait is chaotic: a 1 % torque dither changed a 30 s mean of net metabolic rate by up to 2 % for some
+users (P2, P5), as much as the differences the sweep looks for; 120 s windows about halve that."""
 PERSONALISATION_MARGIN_PP = 2.0
 DITHER = "dither"
 DITHER_FRACTION = 0.01
 """Noise reference of the sweep: seeded uniform random torque within +/-1 % of the limit (0.15 Nm), a
 negligible push whose apparent 'reduction' against zero torque shows how much the sweep's single runs move
-when the trajectory changes a little (reported, not a check). A second zero-torque run from another seed
-would not do: the seed drives only the sensor noise, so the walking is identical."""
+when the trajectory changes a little (reported, not a check). It keeps the zero run's seed, so the
+user's step-length variation starts from the same stream and the two runs differ by the push alone."""
 
 # section 5
 FATIGUE_WINDOW_S = 60.0

@@ -116,7 +116,8 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Starting State
     The walker starts at the beginning of the lap at a right heel strike, in the user's own gait,
     with the user's practised (unassisted) motor memory and no expectation of assistance. Each reset
-    draws a new session: EMG electrode gains, IMU biases and all sensor noise come from the seed.
+    draws a new session: EMG electrode gains, IMU biases, all sensor noise and the user's step-to-step
+    variation of step length (``step_length_cv``) come from the seed, so no two sessions walk alike.
 
     ## Episode End
     ``terminated`` on a fall (pelvis far below or pitched far from the gait's reference, or the trunk

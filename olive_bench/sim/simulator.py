@@ -448,7 +448,8 @@ def practise_memory(user: UserSpec, device: DeviceSpec, terrain_spec: TerrainSpe
 
     The user walks unassisted while the learning rate falls from ``BASE_LEARNING_RATE`` to zero, so
     the pattern settles; after a fall the walk starts again from the lap's start, keeping what was
-    learned. Deterministic: learning uses no sensor noise, so every process gets the same memory.
+    learned. Deterministic: learning uses no sensor noise and the planner's fixed stream of step-length
+    variation, so every process gets the same memory.
     """
     sim = ExoSimulator(user, terrain_spec, device)
     sim.memory = MotorMemory(user.physiology.adaptation_rate)
