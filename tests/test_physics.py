@@ -155,3 +155,22 @@ def test_fatigue_raises_emg_for_the_same_work() -> None:
     (e0, t0), (e1, t1) = np.mean(early, axis=0), np.mean(late, axis=0)
     assert e1 > 1.1 * e0
     assert abs(t1 - t0) < 0.1 * t0  # same torque, more EMG
+
+
+def test_sessions_differ_in_walking_not_only_in_sensor_noise() -> None:
+    """Zero torque from two seeds: the user's step lengths vary by their step_length_cv, so the body's
+    own trajectory differs (a seed drives more than the sensor noise), by about the trait's size."""
+    ends, lengths = [], []
+    for seed in (0, 1):
+        sim = ExoSimulator("P1", "flat")
+        sim.reset(np.random.default_rng(seed))
+        for _ in range(1000):
+            out = sim.step(np.zeros(2))
+        ends.append(float(out.com[0]))
+        xs = [f.x for f in sim.planner.footfalls]
+        lengths.append(np.diff(xs))
+    assert abs(ends[0] - ends[1]) > 1e-3
+    nominal = sim.planner.level_step_m
+    for steps in lengths:
+        assert np.all(np.abs(steps / nominal - 1.0) < 0.25)  # varied, never wildly
+    assert not np.allclose(lengths[0][-3:], lengths[1][-3:])
