@@ -44,22 +44,25 @@ class Static(ParametricAgent):
     extension 90-10-40 %) on the training users P1-P6, flat (40 s) and course (70 s), seed 0,
     reduction (%) of the mean gross metabolic rate after 10 s against Unassisted; the defaults are the
     candidate with the largest mean reduction: both pulses at 0.8 of the limit (12 Nm). Measured with
-    ``MUJOCO_GL=egl python benchmarks/tune_static.py`` (535 s wall, 2026-12-12)::
+    ``MUJOCO_GL=egl python benchmarks/tune_static.py`` (329 s wall, 2026-12-12, on the simulator with
+    step-length variability)::
 
-        unassisted gross metabolic rate (W/kg), mean after 10 s: P1/flat 3.483, P1/course 4.711, P2/flat
-        3.605, P2/course 4.799, P3/flat 3.174, P3/course 5.214, P4/flat 3.154, P4/course 4.449, P5/flat
-        3.560, P5/course 5.353, P6/flat 3.781, P6/course 6.199
+        unassisted gross metabolic rate (W/kg), mean after 10 s: P1/flat 3.458, P1/course 4.844, P2/flat
+        3.693, P2/course 4.496, P3/flat 3.144, P3/course 5.214, P4/flat 3.167, P4/course 4.418, P5/flat
+        3.564, P5/course 5.262, P6/flat 3.829, P6/course 6.097
         candidate                  P1/f   P2/f   P3/f   P4/f   P5/f   P6/f   P1/c   P2/c   P3/c   P4/c   P5/c   P6/c   flat course   mean falls
-        flex 45-60-90 @0.6         3.40   1.22   2.93   1.78   1.72   1.01   1.75   4.88   0.16   0.76  -0.90   1.12   2.01   1.30   1.65     0
-        ext 90-10-40 @0.6          3.07  -1.56   2.80   1.06   1.54   0.21   2.62   0.05   0.72   2.57   0.36  -3.54   1.19   0.46   0.82     0
-        flex+ext @0.4              4.59  -0.40   4.17   1.62   3.41   3.24   1.72  -3.42   1.68   4.63   0.43  -5.00   2.77   0.01   1.39     0
-        flex+ext @0.6              6.55   2.66   5.06   2.81   4.85   1.70   2.62   4.16   2.66   2.39   0.33  -1.24   3.94   1.82   2.88     0
-        flex+ext @0.8              8.36   0.80   7.49   4.08   6.07   2.87   3.29   5.36   2.33  -4.10   2.16  -1.15   4.95   1.31   3.13     0
-        flex 50-65-85+ext @0.6     5.94  -0.28   6.27   3.12   4.31   1.39   3.97  -2.78   2.46  -0.66   0.86  -0.89   3.46   0.49   1.97     0
-        reduction (%) of the gross metabolic rate against Unassisted; best mean: flex+ext @0.8 (+3.13 %); wall time 535 s
+        flex 45-60-90 @0.6         2.94  -1.13   3.18   2.37   2.73   1.57   1.21   0.98   2.23   1.24   1.64   0.58   1.94   1.31   1.63     0
+        ext 90-10-40 @0.6          1.76   0.39   2.13   0.70   2.89   1.93   1.70   0.10   2.83  -9.83   1.38   1.66   1.63  -0.36   0.64     0
+        flex+ext @0.4              3.48   1.81   4.41   1.69   3.11   2.72   2.00   5.08   3.21   1.24   1.81   1.77   2.87   2.52   2.69     0
+        flex+ext @0.6              5.75   3.30   5.51   3.16   5.58   4.80   3.52 -14.00   3.88   1.95   4.11   2.17   4.68   0.27   2.48     0
+        flex+ext @0.8              6.97   1.29   7.78   4.07   6.95   4.88   3.95  -7.27   4.97   2.80   4.62  -3.47   5.32   0.93   3.13     0
+        flex 50-65-85+ext @0.6     4.60   1.85   5.29   2.57   5.22   4.44   3.43   1.15   3.09  -9.15   2.51  -3.15   4.00  -0.35   1.82     0
+        reduction (%) of the gross metabolic rate against Unassisted; best mean: flex+ext @0.8 (+3.13 %); wall time 329 s
 
-    Single runs move by about +/-2 % without real assistance (validate_sim's noise reference): the
-    best two candidates (flex+ext at 0.6 and 0.8) are within that noise of each other.
+    The earlier run on the simulator without step-length variability also chose flex+ext @0.8 (+3.13 %,
+    runner-up flex+ext @0.6 at +2.88 %). Single runs move by a few percent without real assistance, and by
+    much more on the course when the walker stumbles at a stair-top or slope-top landing (the -7 to -14 %
+    cells): the best three candidates (flex+ext at 0.4, 0.6 and 0.8) are within that noise of each other.
     """
 
     name = "static"
