@@ -8,9 +8,9 @@ file or typed in. The five sections follow the issue's 'Validation envelope':
    phase, both legs averaged) against DOMAIN.md section 1 (peak extension -2 to -10 deg at 52-56 %,
    peak flexion 34 to 37 deg at 87-90 %, with a printed tolerance); phase-averaged hip moment peaks
    (Nm/kg, flexion positive: the extensor peak is the most negative value in 0-30 % of the cycle, the
-   flexor peak the most positive in 30-70 %; each 0.5-1.2 Nm/kg in magnitude); RMS of the human hip torque (Nm/kg, below 0.6); RMS of
-   the pelvis guide's vertical force (% of body weight m g, below 10 % on flat, slope and uneven
-   ground; stairs and course are reported without a bound).
+   flexor peak the most positive in 30-70 %; each 0.5-1.2 Nm/kg in magnitude); RMS of the human hip
+   torque (Nm/kg, below 0.6); RMS of the pelvis guide's vertical force (% of body weight m g, below
+   10 % on flat, slope and uneven ground; stairs and course are reported without a bound).
 2. **Robustness**: every user on every terrain walks ``--minutes`` simulated minutes under zero
    torque, seeded uniform random torque in [-1, 1] of the limit per control step, and adversarial
    torque (full limit against the user's hip moment of the previous step). A fall, a NaN output or
@@ -19,8 +19,9 @@ file or typed in. The five sections follow the issue's 'Validation envelope':
 3. **Assistance signal** on P1, flat: the unassisted hip-moment profile of section 1 (per side,
    50 bins, Nm; its mean and first ``ASSIST_HARMONICS`` harmonics) scaled to a 0.2 Nm/kg peak is
    commanded from the current gait phase, and so is its negation; 60 s per condition from the same
-   seed. The raw 50-bin profile at the same peak, and its negation, are run and reported too. Net metabolic rate (gross minus the basal
-   1.2 W/kg) over the last 30 s against zero torque: reduction = 100 (C_zero - C) / C_zero (%).
+   seed. The raw 50-bin profile at the same peak, and its negation, are run and reported too. Net
+   metabolic rate (gross minus the basal 1.2 W/kg) over the last 30 s against zero torque:
+   reduction = 100 (C_zero - C) / C_zero (%).
 4. **Personalisation**: a grid of 24 four-parameter timing profiles (DOMAIN.md section 2; see
    ``sweep_grid``) on P1-P6, flat, 130 s per run, net metabolic reduction over 10-130 s against
    zero torque for the same user and seed. It passes if no single profile comes within 2 percentage
@@ -571,7 +572,8 @@ def plan_tasks(args: argparse.Namespace, robust_users: tuple[str, ...], terrains
     return tasks
 
 
-def assist_gain(gait_flat: dict[str, Any], harmonics: int | None = ASSIST_HARMONICS) -> tuple[np.ndarray, float]:
+def assist_gain(gait_flat: dict[str, Any], harmonics: int | None = ASSIST_HARMONICS
+                ) -> tuple[np.ndarray, float]:
     """The unassisted hip-moment profile (2, 50) in Nm and the gain k that makes its peak 0.2 Nm/kg.
 
     ``harmonics``: keep the profile's mean and first ``harmonics`` harmonics (None: the raw bins).
@@ -731,7 +733,8 @@ def phase_in_band(ph: float, lo: float, hi: float, tol: float) -> bool:
     return d <= half + 1e-9
 
 
-def peak(profile: list[float], largest: bool, window: tuple[float, float] = (0.0, 1.0)) -> tuple[float, float]:
+def peak(profile: list[float], largest: bool, window: tuple[float, float] = (0.0, 1.0)
+         ) -> tuple[float, float]:
     """(value, phase at the bin centre) of a profile's maximum (``largest``) or minimum, searched over the
     bins whose centres lie in ``window`` (fractions of the gait cycle)."""
     p = np.asarray(profile, dtype=float)
@@ -768,10 +771,13 @@ def section_gait(results: dict[str, dict[str, Any]], terrains: tuple[str, ...]
     fig.update(extensor_peak_nm_per_kg=m_ext, extensor_peak_phase=m_ext_ph,
                flexor_peak_nm_per_kg=m_flx, flexor_peak_phase=m_flx_ph)
     lo, hi = MOMENT_PEAK_NM_PER_KG
-    checks.append(Check("1", f"hip extensor moment peak |min| in {EXTENSOR_WINDOW[0]:.0%}-{EXTENSOR_WINDOW[1]:.0%}", f"{m_ext:+.2f} Nm/kg @ {100 * m_ext_ph:.0f} %",
-                        f"{lo}-{hi} Nm/kg", in_band(abs(m_ext), lo, hi)))
-    checks.append(Check("1", f"hip flexor moment peak max in {FLEXOR_WINDOW[0]:.0%}-{FLEXOR_WINDOW[1]:.0%}", f"{m_flx:+.2f} Nm/kg @ {100 * m_flx_ph:.0f} %",
-                        f"{lo}-{hi} Nm/kg", in_band(abs(m_flx), lo, hi)))
+    (ext_lo, ext_hi), (flx_lo, flx_hi) = EXTENSOR_WINDOW, FLEXOR_WINDOW
+    checks.append(Check("1", f"hip extensor moment peak |min| in {ext_lo:.0%}-{ext_hi:.0%}",
+                        f"{m_ext:+.2f} Nm/kg @ {100 * m_ext_ph:.0f} %", f"{lo}-{hi} Nm/kg",
+                        in_band(abs(m_ext), lo, hi)))
+    checks.append(Check("1", f"hip flexor moment peak max in {flx_lo:.0%}-{flx_hi:.0%}",
+                        f"{m_flx:+.2f} Nm/kg @ {100 * m_flx_ph:.0f} %", f"{lo}-{hi} Nm/kg",
+                        in_band(abs(m_flx), lo, hi)))
     fig["hip_torque_rms_nm_per_kg"] = g["hip_torque_rms_nm_per_kg"]
     checks.append(Check("1", "human hip torque RMS", f"{g['hip_torque_rms_nm_per_kg']:.3f} Nm/kg",
                         f"< {HIP_TORQUE_RMS_MAX_NM_PER_KG} Nm/kg",
