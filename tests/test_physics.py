@@ -77,9 +77,6 @@ def test_hip_extensor_moment_and_rms_near_normative(p1_flat) -> None:
     assert rms < 0.6
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: in this 30 s run's 6 %-smoothed profile the "
-                   "simulated user's late-stance hip flexor moment peaks at 0.36 Nm/kg on the left, "
-                   "below the normative 0.5-1.2 (issue note)")
 def test_hip_flexor_moment_near_normative(p1_flat) -> None:
     """DOMAIN.md section 2: the late-stance hip flexor moment peaks at 0.5-1.2 Nm/kg (searched over
     30-70 % of the cycle, so a heel-strike transient cannot stand in for it)."""

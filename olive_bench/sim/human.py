@@ -64,9 +64,16 @@ KNEE_REACH = 0.992
 """Hip-to-ankle distance at mid-stance as a fraction of the straight leg (about 10 deg knee flexion)."""
 SWING_CLEARANCE_M = (0.03, 0.07, 0.06, 0.04, 0.04)
 """Minimum sole clearance in swing, per gait mode (m), reached at mid-swing. People's minimum toe
-clearance on level ground is 1-2 cm (SIM_NOTES.md), but with 2 cm the walker stumbled on the course's
-stair-top landing in 15 of 27 zero-torque runs of 40 s (9 users x 3 seeds) against 4 of 27 with 3 cm;
-the price is a swing hip peak of about 42 deg, above the normative 34-37 deg (DOMAIN.md section 1)."""
+clearance on level ground is 1-2 cm (SIM_NOTES.md); 3 cm is used on level ground near a change of
+terrain (see ``STEADY_LEVEL_CLEARANCE_M`` for the rest): with 2 cm everywhere the walker stumbled on the
+course's stair-top landing in 15 of 27 zero-torque runs of 40 s (9 users x 3 seeds) against 4 of 27."""
+STEADY_LEVEL_CLEARANCE_M = 0.02
+"""Swing clearance (m) on level ground with no change of ground within ``STEADY_MARGIN_M`` of the step:
+people lift their feet higher near a change of ground they see coming or have just left. With it the
+swing hip peak of steady level walking is about 40 deg (DOMAIN.md section 1)."""
+STEADY_MARGIN_M = 1.5
+"""How far behind a level step's take-off and past its landing the ground must stay the same segment for
+the steady clearance (m)."""
 COBBLES_CLEARANCE_M = 0.05
 """Minimum sole clearance in swing over cobblestones (m): people lift their feet higher on rough ground."""
 STAIR_CADENCE_SCALE = 0.78
@@ -211,6 +218,10 @@ class GaitPlanner:
         # the user's own swing timing: when the knee and the hip reach their swing peaks
         self._knee_peak_phase = 0.72 + g.swing_timing
         self._hip_peak_phase = 0.88 + g.swing_timing
+        self._clearance_end = 0.94 + max(g.swing_timing, 0.0)
+        """Phase at which the wanted swing clearance has fallen to zero, later for a later swing: with 0.94
+        for everyone, users whose swing is 3-4 % late (P2, P6) caught a toe on the slope ascent and slowed
+        to a near stop in 6 of 9 zero-torque runs of 40 s."""
         self.asymmetry = g.step_asymmetry
         self.step_length_cv = g.step_length_cv
         self._variability_rng = np.random.default_rng(0)
@@ -421,7 +432,7 @@ class GaitPlanner:
         to its peak at 72 % of the cycle, the ankle plantarflexes for push-off then dorsiflexes for
         clearance, and the hip flexes to a peak at 88 % (DOMAIN.md section 1), ending in the landing
         pose of the next footfall. Wherever a sole point would come closer to the surface than the
-        mode's clearance, hip and knee flex further.
+        mode's clearance (highest at mid-swing, none from ``_clearance_end``), hip and knee flex further.
         """
         path = self._swing[side]
         if path is None or path.start is not f or path.landing is not nxt:
@@ -443,11 +454,16 @@ class GaitPlanner:
         else:
             aq = _via_peak(phase, 0.62, 0.76, _ANKLE_PUSH_OFF_RAD, 0.0, _ANKLE_SWING_RAD, q1[2], stride)
         lift_off = self.stance_fraction
-        if lift_off + 0.01 < phase < 0.92:
+        if lift_off + 0.01 < phase < self._clearance_end - 0.02:
             # over stones when either foothold is on them; at a change of gait mode the higher demand
-            on_stones = "cobbles" in (self.terrain.span_at(f.x).segment.kind, self.terrain.span_at(nxt.x).segment.kind)
+            here, there = self.terrain.span_at(f.x).segment, self.terrain.span_at(nxt.x).segment
+            on_stones = "cobbles" in (here.kind, there.kind)
             peak = COBBLES_CLEARANCE_M if on_stones else max(SWING_CLEARANCE_M[nxt.mode], SWING_CLEARANCE_M[f.mode])
-            clearance = peak * math.sin(math.pi * (phase - lift_off) / (0.94 - lift_off))
+            if (peak == SWING_CLEARANCE_M[0] and here is there
+                    and here is self.terrain.span_at(nxt.x + STEADY_MARGIN_M).segment
+                    and here is self.terrain.span_at(f.x - STEADY_MARGIN_M).segment):
+                peak = STEADY_LEVEL_CLEARANCE_M  # level ground well away from any change: the foot skims it
+            clearance = peak * math.sin(math.pi * (phase - lift_off) / (self._clearance_end - lift_off))
             for _ in range(12):
                 if self._sole_gap(hip, pelvis_pitch, hq, kq, aq, side) >= clearance:
                     break
