@@ -37,7 +37,7 @@ def walk(user: str, terrain: str, seed: int, seconds: float) -> tuple[int, float
     """(catches, share of steps with the catch active, RMS vertical guide force in % BW, fell)."""
     sim = ExoSimulator(user, terrain)
     out = sim.reset(np.random.default_rng(seed))
-    steps = int(round(seconds / CONTROL_PERIOD_S))
+    steps = round(seconds / CONTROL_PERIOD_S)
     catches = active = 0
     was_active = fell = False
     vertical = np.empty(steps)
