@@ -66,7 +66,8 @@ SWING_CLEARANCE_M = (0.03, 0.07, 0.06, 0.04, 0.04)
 """Minimum sole clearance in swing, per gait mode (m), reached at mid-swing. People's minimum toe
 clearance on level ground is 1-2 cm (SIM_NOTES.md); 3 cm is used on level ground near a change of
 terrain (see ``STEADY_LEVEL_CLEARANCE_M`` for the rest): with 2 cm everywhere the walker stumbled on the
-course's stair-top landing in 15 of 27 zero-torque runs of 40 s (9 users x 3 seeds) against 4 of 27."""
+course's stair-top landing in 15 of 27 zero-torque runs of 40 s (9 users x 3 seeds), against 4 of 27
+with 3 cm everywhere."""
 STEADY_LEVEL_CLEARANCE_M = 0.02
 """Swing clearance (m) on level ground with no change of ground within ``STEADY_MARGIN_M`` of the step:
 people lift their feet higher near a change of ground they see coming or have just left. With it the
@@ -220,8 +221,8 @@ class GaitPlanner:
         self._hip_peak_phase = 0.88 + g.swing_timing
         self._clearance_end = 0.94 + max(g.swing_timing, 0.0)
         """Phase at which the wanted swing clearance has fallen to zero, later for a later swing: with 0.94
-        for everyone, users whose swing is 3-4 % late (P2, P6) caught a toe on the slope ascent and slowed
-        to a near stop in 6 of 9 zero-torque runs of 40 s."""
+        for everyone, users whose swing is 3-4 % late stumbled on the slope ascent and slowed to a near
+        stop (zero torque, 40 s: P2 in 2 and P6 in 3 of 3 seeds)."""
         self.asymmetry = g.step_asymmetry
         self.step_length_cv = g.step_length_cv
         self._variability_rng = np.random.default_rng(0)
@@ -269,7 +270,7 @@ class GaitPlanner:
         bz = max(bz, self.terrain.max_height(bx - r, bx + r, side))
         pitch = math.atan2(bz - hz, bx - hx)
         pitch = max(min(pitch, 0.2), -0.2)
-        px, pz = rot(self.heel, pitch)
+        _, pz = rot(self.heel, pitch)
         return hz - pz, pitch
 
     def _plan_next(self) -> None:
@@ -459,7 +460,7 @@ class GaitPlanner:
             here, there = self.terrain.span_at(f.x).segment, self.terrain.span_at(nxt.x).segment
             on_stones = "cobbles" in (here.kind, there.kind)
             peak = COBBLES_CLEARANCE_M if on_stones else max(SWING_CLEARANCE_M[nxt.mode], SWING_CLEARANCE_M[f.mode])
-            if (peak == SWING_CLEARANCE_M[0] and here is there
+            if (f.mode == nxt.mode == 0 and not on_stones and here is there
                     and here is self.terrain.span_at(nxt.x + STEADY_MARGIN_M).segment
                     and here is self.terrain.span_at(f.x - STEADY_MARGIN_M).segment):
                 peak = STEADY_LEVEL_CLEARANCE_M  # level ground well away from any change: the foot skims it
