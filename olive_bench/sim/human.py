@@ -127,13 +127,15 @@ class Footfall:
 class SwingPath:
     """One leg's swing as fixed when it begins: the footfall it leaves, the joint angles (rad) and
     rates (rad/s per gait-clock second) it starts from, and its landing footfall and landing joint
-    angles (rad), which change when the landing is re-planned mid-swing."""
+    angles (rad), which change when the landing is re-planned mid-swing, and the sole clearance (m)
+    wanted at mid-swing, which depends only on the two footfalls."""
 
     start: Footfall
     q0: tuple[float, float, float]
     v0: tuple[float, float, float]
     q1: tuple[float, float, float]
     landing: Footfall
+    clearance_m: float
 
 
 @dataclasses.dataclass(frozen=True)
@@ -439,10 +441,11 @@ class GaitPlanner:
         if path is None or path.start is not f or path.landing is not nxt:
             q1 = self._landing_joints(nxt)
             if path is not None and path.start is f:  # the landing moved mid-swing: keep the start
-                path = SwingPath(f, path.q0, path.v0, q1, nxt)
+                path = SwingPath(f, path.q0, path.v0, q1, nxt, self._swing_clearance(f, nxt))
             else:
                 v0 = tuple(min(max(v, -r), r) for v, r in zip(self._last_rates(side), _SWING_START_RATE))
-                path = SwingPath(f, self._last_q[side], v0, q1, nxt)  # type: ignore[arg-type]
+                path = SwingPath(f, self._last_q[side], v0, q1, nxt,  # type: ignore[arg-type]
+                                 self._swing_clearance(f, nxt))
             self._swing[side] = path
         q0, v0, q1 = path.q0, path.v0, path.q1
         stride = nxt.t - f.t
@@ -456,21 +459,26 @@ class GaitPlanner:
             aq = _via_peak(phase, 0.62, 0.76, _ANKLE_PUSH_OFF_RAD, 0.0, _ANKLE_SWING_RAD, q1[2], stride)
         lift_off = self.stance_fraction
         if lift_off + 0.01 < phase < self._clearance_end - 0.02:
-            # over stones when either foothold is on them; at a change of gait mode the higher demand
-            here, there = self.terrain.span_at(f.x).segment, self.terrain.span_at(nxt.x).segment
-            on_stones = "cobbles" in (here.kind, there.kind)
-            peak = COBBLES_CLEARANCE_M if on_stones else max(SWING_CLEARANCE_M[nxt.mode], SWING_CLEARANCE_M[f.mode])
-            if (f.mode == nxt.mode == 0 and not on_stones and here is there
-                    and here is self.terrain.span_at(nxt.x + STEADY_MARGIN_M).segment
-                    and here is self.terrain.span_at(f.x - STEADY_MARGIN_M).segment):
-                peak = STEADY_LEVEL_CLEARANCE_M  # level ground well away from any change: the foot skims it
-            clearance = peak * math.sin(math.pi * (phase - lift_off) / (self._clearance_end - lift_off))
+            clearance = path.clearance_m * math.sin(math.pi * (phase - lift_off) / (self._clearance_end - lift_off))
             for _ in range(12):
                 if self._sole_gap(hip, pelvis_pitch, hq, kq, aq, side) >= clearance:
                     break
                 hq += 0.02
                 kq += 0.04
         return hq, kq, aq
+
+    def _swing_clearance(self, f: Footfall, nxt: Footfall) -> float:
+        """Sole clearance (m) wanted at mid-swing from footfall ``f`` to ``nxt``: over stones when either
+        foothold is on them; at a change of gait mode the higher of the two modes' demands; on level
+        ground well away from any change of ground, ``STEADY_LEVEL_CLEARANCE_M``."""
+        span_at = self.terrain.span_at
+        here, there = span_at(f.x).segment, span_at(nxt.x).segment
+        if "cobbles" in (here.kind, there.kind):
+            return COBBLES_CLEARANCE_M
+        if (f.mode == nxt.mode == 0 and here is there and here is span_at(nxt.x + STEADY_MARGIN_M).segment
+                and here is span_at(f.x - STEADY_MARGIN_M).segment):
+            return STEADY_LEVEL_CLEARANCE_M  # the foot skims level ground it has walked on and will walk on
+        return max(SWING_CLEARANCE_M[nxt.mode], SWING_CLEARANCE_M[f.mode])
 
     def _stair_swing_foot(self, side: int, f: Footfall, nxt: Footfall, phase: float) -> tuple[float, float, float]:
         """Ankle (x, z) and foot pitch of a foot stepping from one tread to another.
