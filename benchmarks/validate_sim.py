@@ -39,6 +39,12 @@ script in ``benchmarks/``. All figures, the command line and the versions go to 
 
     python benchmarks/validate_sim.py --quick         # smoke run: 60 s robustness, P1 and Hemiparetic
     python benchmarks/validate_sim.py                 # full run: 10 simulated minutes per robustness task
+    python benchmarks/validate_sim.py --sections 3,4,5  # only the sections an effort-model change can move
+
+``--sections`` runs only the tasks the listed sections need (section 3 also runs section 1's flat gait,
+the source of its profile; section 5b also runs P1's flat sweep, its reference) and checks only those
+sections. The physiology (``olive_bench.sim.physiology``) does not act on the physics, so a change to it
+leaves sections 1 and 2 as they were; any other simulator change needs the full run.
 """
 
 from __future__ import annotations
@@ -538,6 +544,25 @@ def error_summary(exc: BaseException) -> str:
 
 
 # ---------------------------------------------------------------------------- task plan
+SECTIONS = ("1", "2", "3", "4", "5")
+
+
+def sections_needing(key: str) -> set[str]:
+    """The sections whose figures use the task ``key`` (section 3's follow-up runs are planned by it)."""
+    kind, rest = key.split("/", 1)
+    if kind == "gait":
+        return {"1", "3"} if rest == f"{REFERENCE_USER}/flat" else {"1"}
+    if kind == "robust":
+        return {"2"}
+    if kind == "fatigue":
+        return {"5"}
+    if kind == "sweep":
+        if rest.startswith("stairs/"):
+            return {"5"}
+        return {"4", "5"} if rest.startswith(f"flat/{REFERENCE_USER}/") else {"4"}
+    raise ValueError(f"unknown task key {key!r}")
+
+
 def plan_tasks(args: argparse.Namespace, robust_users: tuple[str, ...], terrains: tuple[str, ...]
                ) -> list[dict[str, Any]]:
     """Every task that does not depend on another task's result, longest first within each section."""
@@ -569,7 +594,8 @@ def plan_tasks(args: argparse.Namespace, robust_users: tuple[str, ...], terrains
                 tasks.append({"key": key, "kind": "robust", "user": user, "terrain": terrain,
                               "condition": cond, "seconds": args.minutes * 60.0,
                               "seed": task_seed(seed, key)})
-    return tasks
+    wanted = set(args.sections)
+    return [t for t in tasks if sections_needing(t["key"]) & wanted]
 
 
 def assist_gain(gait_flat: dict[str, Any], harmonics: int | None = ASSIST_HARMONICS
@@ -675,6 +701,12 @@ def run_pool(queue: list[dict[str, Any]], workers: int, seed: int, results: dict
     return retry
 
 
+def task_total(tasks: list[dict[str, Any]]) -> int:
+    """Number of tasks a run will finish: ``tasks`` and section 3's follow-ups when the flat gait is among them."""
+    follow = any(t["key"] == f"gait/{REFERENCE_USER}/flat" for t in tasks)
+    return len(tasks) + (len(ASSIST_CONDITIONS) if follow else 0)
+
+
 def run_all(tasks: list[dict[str, Any]], workers: int, seed: int) -> dict[str, dict[str, Any]]:
     """Run every task in spawned process pools, adding section 3's tasks once the flat gait is known.
 
@@ -686,7 +718,7 @@ def run_all(tasks: list[dict[str, Any]], workers: int, seed: int) -> dict[str, d
     attempts: dict[str, int] = {}
     queue = list(tasks)
     while queue:
-        retry = run_pool(queue, workers, seed, results, attempts, len(tasks) + 3)
+        retry = run_pool(queue, workers, seed, results, attempts, task_total(tasks))
         queue = [t for t in retry if t["key"] not in results]
         if queue:
             print(f"      a worker process died; retrying {len(queue)} unfinished tasks in a new pool in "
@@ -1148,7 +1180,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         f"(default {DEFAULT_JSON.relative_to(REPO_ROOT)})")
     parser.add_argument("--seed", type=int, default=0, help="base seed of every run (default 0)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--sections", default=",".join(SECTIONS),
+                        help="comma-separated sections to run and check (default all: 1,2,3,4,5)")
     args = parser.parse_args(argv)
+    chosen = [x.strip() for x in args.sections.split(",") if x.strip()]
+    bad = [x for x in chosen if x not in SECTIONS]
+    if bad or not chosen:
+        parser.error(f"--sections: unknown section(s) {', '.join(bad) or '(none given)'}; "
+                     f"valid choices: {', '.join(SECTIONS)}")
+    args.sections = tuple(x for x in SECTIONS if x in chosen)
     if args.minutes is None:
         args.minutes = QUICK_MINUTES if args.quick else DEFAULT_MINUTES
     if not args.minutes * 60.0 * FATIGUE_SESSION_FACTOR >= 2 * FATIGUE_WINDOW_S:
@@ -1171,9 +1211,11 @@ def main(argv: list[str] | None = None) -> int:
     terrains = tuple(terrain_names())
     robust_users = QUICK_USERS if args.quick else tuple(user_names())
     tasks = plan_tasks(args, robust_users, terrains)
-    print(f"{len(tasks) + 3} tasks on {args.workers} spawned workers; robustness {args.minutes:g} simulated "
-          f"min per task for {', '.join(robust_users)}; fatigue session "
-          f"{FATIGUE_SESSION_FACTOR * args.minutes:g} min", flush=True)
+    print(f"sections {', '.join(args.sections)}: {task_total(tasks)} tasks on {args.workers} spawned workers"
+          + (f"; robustness {args.minutes:g} simulated min per task for {', '.join(robust_users)}"
+             if "2" in args.sections else "")
+          + (f"; fatigue session {FATIGUE_SESSION_FACTOR * args.minutes:g} min" if "5" in args.sections else ""),
+          flush=True)
     results = run_all(tasks, args.workers, args.seed)
 
     figures: dict[str, Any] = {}
@@ -1181,24 +1223,29 @@ def main(argv: list[str] | None = None) -> int:
     gait_fallback = [Check("1", n, "", b, None) for n, b in (
         ("hip peak extension (deg)", "band"), ("hip peak flexion (deg)", "band"),
         ("hip moment peaks", "0.5-1.2 Nm/kg"), ("human hip torque RMS", "< 0.6 Nm/kg"))]
-    report("1_gait", "1. Unassisted gait (P1)", lambda: section_gait(results, terrains),
-           lambda f: print_gait(results, f, terrains), figures, checks, gait_fallback)
-    report("2_robustness", "2. Robustness", lambda: section_robust(results, robust_users, terrains),
-           lambda f: print_robust(f, robust_users, terrains, args.minutes), figures, checks,
-           [Check("2", "robustness: falls + NaN + warnings", "", "0", None)])
-    report("3_assistance", "3. Assistance signal (P1, flat)", lambda: section_assist(results),
-           print_assist, figures, checks,
-           [Check("3", "assistance: metabolic reduction", "", ">= 8 %, negated < 0", None),
-            Check("3", "assistance: EMG direction", "", "profile < zero < negated", None)])
-    report("4_personalisation", "4. Personalisation sweep (P1-P6, flat)", lambda: section_sweep(results),
-           print_sweep, figures, checks,
-           [Check("4", "personalisation: best single profile's shortfall", "", "> 2 pp", None)])
-    report("5a_fatigue", "5a. Fatigue (P1, flat, zero torque)", lambda: section_fatigue(results),
-           print_fatigue, figures, checks,
-           [Check("5a", "fatigue raises EMG", "", "last 60 s > first 60 s", None)])
-    report("5b_stairs", "5b. Terrain-dependent best profile (P1, stairs)",
-           lambda: section_stairs(results), print_stairs, figures, checks,
-           [Check("5b", "terrain changes P1's best profile", "", "different", None)])
+    if "1" in args.sections:
+        report("1_gait", "1. Unassisted gait (P1)", lambda: section_gait(results, terrains),
+               lambda f: print_gait(results, f, terrains), figures, checks, gait_fallback)
+    if "2" in args.sections:
+        report("2_robustness", "2. Robustness", lambda: section_robust(results, robust_users, terrains),
+               lambda f: print_robust(f, robust_users, terrains, args.minutes), figures, checks,
+               [Check("2", "robustness: falls + NaN + warnings", "", "0", None)])
+    if "3" in args.sections:
+        report("3_assistance", "3. Assistance signal (P1, flat)", lambda: section_assist(results),
+               print_assist, figures, checks,
+               [Check("3", "assistance: metabolic reduction", "", ">= 8 %, negated < 0", None),
+                Check("3", "assistance: EMG direction", "", "profile < zero < negated", None)])
+    if "4" in args.sections:
+        report("4_personalisation", "4. Personalisation sweep (P1-P6, flat)", lambda: section_sweep(results),
+               print_sweep, figures, checks,
+               [Check("4", "personalisation: best single profile's shortfall", "", "> 2 pp", None)])
+    if "5" in args.sections:
+        report("5a_fatigue", "5a. Fatigue (P1, flat, zero torque)", lambda: section_fatigue(results),
+               print_fatigue, figures, checks,
+               [Check("5a", "fatigue raises EMG", "", "last 60 s > first 60 s", None)])
+        report("5b_stairs", "5b. Terrain-dependent best profile (P1, stairs)",
+               lambda: section_stairs(results), print_stairs, figures, checks,
+               [Check("5b", "terrain changes P1's best profile", "", "different", None)])
 
     wall = time.perf_counter() - t_start
     errors = {k: r["error"] for k, r in results.items() if not r.get("ok")}
