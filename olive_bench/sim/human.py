@@ -83,9 +83,9 @@ SLOPE_CADENCE_SCALE = 0.95
 SLOPE_STEP_SCALE = 0.85
 """Step length on slopes relative to level ground (shorter steps up and down an incline)."""
 BASE_LEARNING_RATE = 0.06
+"""Fraction of the servo torque at a phase moved into the learned feedforward per visit."""
 PUSH_LEARNING_SCALE = 0.1
 """Horizontal push learned per unit of the guide's forward force, relative to the torque learning rate."""
-"""Fraction of the servo torque at a phase moved into the learned feedforward per visit."""
 LANDING_PITCH_RAD = 0.15
 """Foot pitch (toe up) at heel strike on level ground."""
 FOREFOOT_PITCH_RAD = 0.2
@@ -97,9 +97,9 @@ _TRUNK_LEAN_RAD = (0.0, 0.08, -0.03, 0.06, -0.04)
 _KNEE_PEAK_RAD = tuple(np.radians([62.0, 95.0, 85.0, 66.0, 60.0]))
 """Peak swing knee flexion per gait mode (DOMAIN.md section 1: level 59-65 deg, stairs about 90-100)."""
 _HIP_OVERSHOOT_RAD = np.radians(3.0)
+"""Late-swing hip flexion beyond the landing angle."""
 _SWING_START_RATE = (4.0, 6.0, 2.0)
 """Largest joint rates (rad/s, hip, knee, ankle) carried from stance into the swing path."""
-"""Late-swing hip flexion beyond the landing angle."""
 _ANKLE_SWING_RAD = np.radians(8.0)
 """Ankle dorsiflexion at mid-swing for toe clearance."""
 _ANKLE_PUSH_OFF_RAD = np.radians(-15.0)
