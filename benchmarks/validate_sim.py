@@ -23,8 +23,9 @@ file or typed in. The five sections follow the issue's 'Validation envelope':
    metabolic rate (gross minus the basal 1.2 W/kg) over the last 30 s against zero torque:
    reduction = 100 (C_zero - C) / C_zero (%).
 4. **Personalisation**: a grid of 24 four-parameter timing profiles (DOMAIN.md section 2; see
-   ``sweep_grid``) on P1-P6, flat, 130 s per run, net metabolic reduction over 10-130 s against
-   zero torque for the same user and seed. It passes if no single profile comes within 2 percentage
+   ``sweep_grid``; peak torques as fractions of the device's limit, or in Nm/kg with
+   ``--sweep-torque per-kg``) on P1-P6, flat, 130 s per run, net metabolic reduction over 10-130 s
+   against zero torque for the same user and seed. It passes if no single profile comes within 2 percentage
    points of every user's own best. A run with random dither within +/-1 % of the torque limit is
    reported per user as the sweep's noise reference (its apparent 'reduction'), not checked.
 5. **Non-stationarity**: (a) fatigue: P1, flat, zero torque for 2 x ``--minutes`` (20 min by
@@ -169,44 +170,63 @@ def task_seed(base: int, key: str) -> int:
 
 
 # ---------------------------------------------------------------------------- assistance profiles
-def sweep_grid() -> list[dict[str, Any]]:
-    """The 24 timing profiles of sections 4 and 5b; times in fractions of the gait cycle, torque in Nm/kg.
+SWEEP_TORQUE_UNITS = ("limit", "per-kg")
+"""Units of the sweep grid's peak torques (``--sweep-torque``); see ``sweep_grid``."""
+TORQUE_UNIT_TEXT = {"limit": "fraction of the device's torque limit", "per-kg": "Nm/kg"}
+_SWEEP_LEVELS = {"limit": (0.75, 0.40, 0.95), "per-kg": (0.12, 0.06, 0.16)}
+"""Per unit: the F, E and L families' peak torque, then the M family's low and high peak."""
 
-    Flexion is positive. The families:
 
-    * F (8): hip-flexion assistance around push-off and early swing, +0.12 Nm/kg:
+def sweep_grid(unit: str = "limit") -> list[dict[str, Any]]:
+    """The 24 timing profiles of sections 4 and 5b; times in fractions of the gait cycle.
+
+    Flexion is positive. ``unit`` sets what the peak torque is a fraction of:
+
+    * ``"limit"`` (default): the device's torque limit (15 Nm), the unit the device is commanded in,
+      the same Nm for every user: 0.75 of the limit is 0.125 Nm/kg on the 90 kg P4 and 0.216 Nm/kg on
+      the 52 kg P3, inside the 0.1-0.3 Nm/kg that portable hip devices deliver (DOMAIN.md section 2);
+    * ``"per-kg"``: body mass, the same Nm/kg for every user (0.12, and 0.06 / 0.16 in family M),
+      which the heaviest user's 15 Nm limit caps at 0.16 Nm/kg (14.4 Nm on P4).
+
+    With peak ``h`` (0.75 of the limit or 0.12 Nm/kg) and the M family's ``lo``, ``hi`` (0.40, 0.95
+    of the limit or 0.06, 0.16 Nm/kg), the families are:
+
+    * F (8): hip-flexion assistance around push-off and early swing, +h:
       onset {0.45, 0.55} x peak {0.60, 0.70} x end {0.80, 0.90};
-    * E (8): hip-extension assistance in late swing and early stance, -0.12 Nm/kg:
+    * E (8): hip-extension assistance in late swing and early stance, -h:
       onset {0.90, 0.00} x peak {0.10, 0.20} x end {0.30, 0.40};
     * L (4): flexion assistance in late stance (the biological flexor moment peaks at 50-56 %),
-      +0.12 Nm/kg: onset {0.30, 0.35} x peak 0.50 x end {0.65, 0.70};
-    * M (4): magnitude: the F centre (0.50, 0.65, 0.85) at +0.06 and +0.16 Nm/kg and the E centre
-      (0.95, 0.15, 0.35) at -0.06 and -0.16 Nm/kg.
+      +h: onset {0.30, 0.35} x peak 0.50 x end {0.65, 0.70};
+    * M (4): magnitude: the F centre (0.50, 0.65, 0.85) at +lo and +hi and the E centre
+      (0.95, 0.15, 0.35) at -lo and -hi.
 
-    The largest torque, 0.16 Nm/kg on the 90 kg P4, is 14.4 Nm, inside the 15 Nm limit.
+    Each profile's signed peak is under ``peak_fraction`` (unit ``limit``) or ``peak_nm_per_kg``.
     """
+    if unit not in SWEEP_TORQUE_UNITS:
+        raise ValueError(f"unknown sweep torque unit {unit!r}; valid choices: {', '.join(SWEEP_TORQUE_UNITS)}")
+    key = "peak_fraction" if unit == "limit" else "peak_nm_per_kg"
+    h, lo, hi = _SWEEP_LEVELS[unit]
     grid: list[dict[str, Any]] = []
 
     def add(family: str, onset: float, peak: float, end: float, torque: float) -> None:
         name = f"{family}{sum(p['family'] == family for p in grid) + 1} {torque:+.2f} " \
                f"{onset * 100:02.0f}-{peak * 100:02.0f}-{end * 100:02.0f}"
-        grid.append({"name": name, "family": family, "onset": onset, "peak": peak, "end": end,
-                     "peak_nm_per_kg": torque})
+        grid.append({"name": name, "family": family, "onset": onset, "peak": peak, "end": end, key: torque})
 
     for onset in (0.45, 0.55):
         for peak in (0.60, 0.70):
             for end in (0.80, 0.90):
-                add("F", onset, peak, end, +0.12)
+                add("F", onset, peak, end, +h)
     for onset in (0.90, 0.00):
         for peak in (0.10, 0.20):
             for end in (0.30, 0.40):
-                add("E", onset, peak, end, -0.12)
+                add("E", onset, peak, end, -h)
     for onset in (0.30, 0.35):
         for end in (0.65, 0.70):
-            add("L", onset, 0.50, end, +0.12)
-    for torque in (+0.06, +0.16):
+            add("L", onset, 0.50, end, +h)
+    for torque in (+lo, +hi):
         add("M", 0.50, 0.65, 0.85, torque)
-    for torque in (-0.06, -0.16):
+    for torque in (-lo, -hi):
         add("M", 0.95, 0.15, 0.35, torque)
     return grid
 
@@ -284,8 +304,9 @@ def make_controller(spec: dict[str, Any], mass_kg: float, limit_nm: float) -> Co
 
     Kinds: ``zero``; ``random`` (``seed``, optional ``amplitude``, fraction of the limit, default 1);
     ``adversarial``; ``table`` (``table_nm``: (2, 50) torque in Nm
-    per side and phase bin); ``timing`` (``onset``, ``peak``, ``end`` as cycle fractions and
-    ``peak_nm_per_kg``, applied to both legs at their own phase).
+    per side and phase bin); ``timing`` (``onset``, ``peak``, ``end`` as cycle fractions and the signed
+    peak as either ``peak_fraction`` of the limit or ``peak_nm_per_kg``, applied to both legs at their
+    own phase).
     """
     kind = spec["kind"]
     if kind == "zero":
@@ -300,7 +321,13 @@ def make_controller(spec: dict[str, Any], mass_kg: float, limit_nm: float) -> Co
             raise ValueError(f"table_nm must be a finite (2, {N_BINS}) array; got shape {table.shape}")
         return PhaseTorque(lambda side, ph: periodic_interp(table[side], ph), limit_nm)
     if kind == "timing":
-        args = (spec["onset"], spec["peak"], spec["end"], spec["peak_nm_per_kg"] * mass_kg)
+        given = [k for k in ("peak_fraction", "peak_nm_per_kg") if k in spec]
+        if len(given) != 1:
+            raise ValueError("a timing controller needs exactly one of peak_fraction, peak_nm_per_kg; "
+                             f"got {given or 'neither'}")
+        peak_nm = (spec["peak_fraction"] * limit_nm if given[0] == "peak_fraction"
+                   else spec["peak_nm_per_kg"] * mass_kg)
+        args = (spec["onset"], spec["peak"], spec["end"], peak_nm)
         timing_profile(np.zeros(1), *args)  # validates the timing once
         return PhaseTorque(lambda side, ph: float(timing_profile(np.array([ph]), *args)[0]), limit_nm)
     raise ValueError(f"unknown controller kind {kind!r}; valid: zero, random, adversarial, table, timing")
@@ -574,7 +601,7 @@ def plan_tasks(args: argparse.Namespace, robust_users: tuple[str, ...], terrains
     tasks.append({"key": "fatigue/P1/flat", "kind": "fatigue", "user": REFERENCE_USER, "terrain": "flat",
                   "seconds": FATIGUE_SESSION_FACTOR * args.minutes * 60.0, "window_s": FATIGUE_WINDOW_S,
                   "seed": task_seed(seed, "fatigue")})
-    grid = sweep_grid()
+    grid = sweep_grid(args.sweep_torque)
     for terrain, users in (("flat", SWEEP_USERS), ("stairs", (REFERENCE_USER,))):
         for user in users:
             user_seed = task_seed(seed, f"sweep/{terrain}/{user}")
@@ -968,11 +995,11 @@ def print_assist(fig: dict[str, Any]) -> None:
           f"{'yes' if fig['emg_direction_matches'] else 'no'}")
 
 
-def sweep_table(results: dict[str, dict[str, Any]], terrain: str, users: tuple[str, ...]
-                ) -> dict[str, dict[str, float]]:
+def sweep_table(results: dict[str, dict[str, Any]], terrain: str, users: tuple[str, ...],
+                grid: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
     """{profile name: {user: % net metabolic reduction against zero torque}}; NaN where a run failed."""
     table: dict[str, dict[str, float]] = {}
-    for p in sweep_grid():
+    for p in grid:
         table[p["name"]] = {}
         for user in users:
             zero = results.get(f"sweep/{terrain}/{user}/zero", {})
@@ -1005,18 +1032,19 @@ def noise_reference(results: dict[str, dict[str, Any]], terrain: str, users: tup
     return out
 
 
-def section_sweep(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], list[Check]]:
-    """Section 4: the personalisation sweep on P1-P6, flat."""
+def section_sweep(results: dict[str, dict[str, Any]], unit: str) -> tuple[dict[str, Any], list[Check]]:
+    """Section 4: the personalisation sweep on P1-P6, flat, on the grid of torque ``unit``."""
+    grid = sweep_grid(unit)
     for user in SWEEP_USERS:
         need(results, f"sweep/flat/{user}/zero")
-    table = sweep_table(results, "flat", SWEEP_USERS)
+    table = sweep_table(results, "flat", SWEEP_USERS, grid)
     failed = [f"{p}/{u}" for p, row in table.items() for u, v in row.items() if math.isnan(v)]
     if failed:
         raise MissingResult(f"{len(failed)} sweep runs failed, e.g. {failed[:3]}")
     best = best_profiles(table, SWEEP_USERS)
     shortfall = {p: max(best[u][1] - row[u] for u in SWEEP_USERS) for p, row in table.items()}
     universal = min(shortfall, key=shortfall.get)
-    fig = {"grid": sweep_grid(), "reduction_pct": table, "best": {u: {"profile": b[0], "reduction_pct": b[1]}
+    fig = {"torque_unit": unit, "grid": grid, "reduction_pct": table, "best": {u: {"profile": b[0], "reduction_pct": b[1]}
                                                                    for u, b in best.items()},
            "largest_shortfall_pp": shortfall, "most_universal": universal,
            "noise_reference_pct": noise_reference(results, "flat", SWEEP_USERS),
@@ -1031,7 +1059,7 @@ def print_sweep(fig: dict[str, Any]) -> None:
     users = SWEEP_USERS
     print(f"  flat, {SWEEP_RUN_S:.0f} s per run, net metabolic reduction (%) over the last "
           f"{SWEEP_WINDOW_S:.0f} s against zero torque, same user and seed; "
-          f"profile = family, peak Nm/kg, onset-peak-end %")
+          f"profile = family, peak torque ({TORQUE_UNIT_TEXT[fig['torque_unit']]}), onset-peak-end %")
     print("  " + f"{'profile':<20}" + "".join(f"{u:>7}" for u in users) + f"{'max shortfall pp':>18}")
     for name, row in fig["reduction_pct"].items():
         print("  " + f"{name:<20}" + "".join(f"{row[u]:7.2f}" for u in users)
@@ -1072,12 +1100,13 @@ def print_fatigue(fig: dict[str, Any]) -> None:
     print(f"  EMG {fig['emg_change_pct']:+.2f} %, |hip torque| {fig['hip_torque_change_pct']:+.2f} %")
 
 
-def section_stairs(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], list[Check]]:
-    """Section 5b: P1's best profile on stairs against its best on flat."""
+def section_stairs(results: dict[str, dict[str, Any]], unit: str) -> tuple[dict[str, Any], list[Check]]:
+    """Section 5b: P1's best profile on stairs against its best on flat (grid of torque ``unit``)."""
+    grid = sweep_grid(unit)
     need(results, f"sweep/stairs/{REFERENCE_USER}/zero")
     need(results, f"sweep/flat/{REFERENCE_USER}/zero")
-    stairs = sweep_table(results, "stairs", (REFERENCE_USER,))
-    flat = sweep_table(results, "flat", (REFERENCE_USER,))
+    stairs = sweep_table(results, "stairs", (REFERENCE_USER,), grid)
+    flat = sweep_table(results, "flat", (REFERENCE_USER,), grid)
     if any(math.isnan(row[REFERENCE_USER]) for tab in (stairs, flat) for row in tab.values()):
         raise MissingResult("some P1 sweep runs on flat or stairs failed")
     b_st = best_profiles(stairs, (REFERENCE_USER,))[REFERENCE_USER]
@@ -1087,14 +1116,16 @@ def section_stairs(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], 
            "best_flat": {"profile": b_fl[0], "reduction_pct": b_fl[1]},
            "flat_best_on_stairs_pct": stairs[b_fl[0]][REFERENCE_USER],
            "noise_reference_pct": noise_reference(results, "stairs", (REFERENCE_USER,))[REFERENCE_USER],
-           "falls": sum(results[f"sweep/stairs/{REFERENCE_USER}/{p}"]["falls"] for p in stairs)}
+           "falls": sum(results[f"sweep/stairs/{REFERENCE_USER}/{p}"]["falls"] for p in stairs),
+           "torque_unit": unit}
     check = Check("5b", "terrain changes P1's best profile", f"flat {b_fl[0]}, stairs {b_st[0]}", "different",
                   b_st[0] != b_fl[0])
     return fig, [check]
 
 
 def print_stairs(fig: dict[str, Any]) -> None:
-    print(f"  P1 stairs, same grid and timing as section 4 (falls over the sweep {fig['falls']})")
+    print(f"  P1 stairs, same grid ({fig['torque_unit']}) and timing as section 4 "
+          f"(falls over the sweep {fig['falls']})")
     items = list(fig["reduction_pct"].items())
     for i in range(0, len(items), 4):
         print("  " + "   ".join(f"{n:<20}{v:+7.2f}" for n, v in items[i:i + 4]))
@@ -1180,6 +1211,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         f"(default {DEFAULT_JSON.relative_to(REPO_ROOT)})")
     parser.add_argument("--seed", type=int, default=0, help="base seed of every run (default 0)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
+    parser.add_argument("--sweep-torque", default="limit", choices=SWEEP_TORQUE_UNITS,
+                        help="unit of the sweep grid's peak torques: 'limit' (default, fractions of the "
+                             "device's torque limit, the same Nm for every user) or 'per-kg' (Nm/kg, the "
+                             "same for every user; capped by the heaviest user's limit)")
     parser.add_argument("--sections", default=",".join(SECTIONS),
                         help="comma-separated sections to run and check (default all: 1,2,3,4,5)")
     args = parser.parse_args(argv)
@@ -1236,7 +1271,7 @@ def main(argv: list[str] | None = None) -> int:
                [Check("3", "assistance: metabolic reduction", "", ">= 8 %, negated < 0", None),
                 Check("3", "assistance: EMG direction", "", "profile < zero < negated", None)])
     if "4" in args.sections:
-        report("4_personalisation", "4. Personalisation sweep (P1-P6, flat)", lambda: section_sweep(results),
+        report("4_personalisation", "4. Personalisation sweep (P1-P6, flat)", lambda: section_sweep(results, args.sweep_torque),
                print_sweep, figures, checks,
                [Check("4", "personalisation: best single profile's shortfall", "", "> 2 pp", None)])
     if "5" in args.sections:
@@ -1244,7 +1279,7 @@ def main(argv: list[str] | None = None) -> int:
                print_fatigue, figures, checks,
                [Check("5a", "fatigue raises EMG", "", "last 60 s > first 60 s", None)])
         report("5b_stairs", "5b. Terrain-dependent best profile (P1, stairs)",
-               lambda: section_stairs(results), print_stairs, figures, checks,
+               lambda: section_stairs(results, args.sweep_torque), print_stairs, figures, checks,
                [Check("5b", "terrain changes P1's best profile", "", "different", None)])
 
     wall = time.perf_counter() - t_start

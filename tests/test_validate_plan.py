@@ -3,6 +3,7 @@
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
@@ -43,3 +44,38 @@ def test_unknown_section_is_refused_with_the_choices(capsys) -> None:
         validate_sim.parse_args(["--sections", "2,6"])
     err = capsys.readouterr().err
     assert "unknown section(s) 6" in err and "valid choices: 1, 2, 3, 4, 5" in err
+
+
+def test_sweep_grid_torque_units() -> None:
+    limit = validate_sim.sweep_grid("limit")
+    per_kg = validate_sim.sweep_grid("per-kg")
+    assert len(limit) == len(per_kg) == 24
+    assert [p["name"][:2] for p in limit] == [p["name"][:2] for p in per_kg]
+    assert all("peak_fraction" in p and "peak_nm_per_kg" not in p for p in limit)
+    assert all(0.0 < abs(p["peak_fraction"]) <= 1.0 for p in limit)  # inside the device's limit
+    assert {round(abs(p["peak_nm_per_kg"]), 2) for p in per_kg} == {0.06, 0.12, 0.16}
+    with pytest.raises(ValueError, match="valid choices: limit, per-kg"):
+        validate_sim.sweep_grid("Nm")
+
+
+def test_timing_controller_peak_follows_its_unit() -> None:
+    spec = {"kind": "timing", "onset": 0.45, "peak": 0.60, "end": 0.90}
+
+    class Out:
+        gait_phase = np.array([0.60, 0.10])  # left leg at the profile's peak, right leg outside it
+
+    frac = validate_sim.make_controller({**spec, "peak_fraction": 0.75}, mass_kg=58.0, limit_nm=15.0)(Out)
+    np.testing.assert_allclose(frac, [0.75, 0.0])
+    per_kg = validate_sim.make_controller({**spec, "peak_nm_per_kg": 0.12}, mass_kg=58.0, limit_nm=15.0)(Out)
+    np.testing.assert_allclose(per_kg, [0.12 * 58.0 / 15.0, 0.0])
+    with pytest.raises(ValueError, match="exactly one of peak_fraction, peak_nm_per_kg"):
+        validate_sim.make_controller(spec, mass_kg=58.0, limit_nm=15.0)
+
+
+def test_sweep_tasks_carry_the_chosen_unit(capsys) -> None:
+    args = validate_sim.parse_args(["--sections", "4", "--sweep-torque", "per-kg"])
+    specs = [t["controller"] for t in validate_sim.plan_tasks(args, (), ()) if t["controller"]["kind"] == "timing"]
+    assert specs and all("peak_nm_per_kg" in c for c in specs)
+    with pytest.raises(SystemExit):
+        validate_sim.parse_args(["--sweep-torque", "Nm"])
+    assert "invalid choice: 'Nm'" in capsys.readouterr().err
