@@ -373,6 +373,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.seconds > 0:
         parser.error("--seconds must be positive")
+    try:  # Walker2d-v5 is the side-by-side reference: check it loads before timing anything
+        gym.make(WALKER_ID).close()
+    except (ImportError, gym.error.DependencyNotInstalled) as exc:
+        parser.error(f"{WALKER_ID} cannot be created ({exc}); it needs Gymnasium's MuJoCo extra: "
+                     "pip install -e \".[bench]\"")
 
     command = shlex.join(getattr(sys, "orig_argv", [sys.executable, *sys.argv]))
     meta = {

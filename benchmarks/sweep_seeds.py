@@ -1,0 +1,101 @@
+#!/usr/bin/env python
+"""Pool the personalisation sweeps (section 4) of several ``validate_sim.py --json`` files, one per seed.
+
+A single sweep's check compares maxima over 24 noisy runs: each user's own best is the highest of 24
+values, each of which moves by about the noise reference between seeds. This script asks the same
+question with that noise reduced or held out:
+
+* **pooled**: the reduction table averaged over the files (profile x user, %), then each user's best,
+  the profile closest to universal and its largest shortfall (pp), as in section 4;
+* **held out**: for each file in turn, each user's best and the most universal profile are chosen on
+  that file and scored on the mean of the others: the largest shortfall there (pp) is what choosing a
+  personal profile over a universal one gains on runs that did not pick them.
+
+The files must come from the same grid (``--sweep-torque``) and differ in ``--seed``. Reads only; runs
+nothing. Example::
+
+    python benchmarks/validate_sim.py --sections 4 --seed 0 --json s0.json
+    python benchmarks/validate_sim.py --sections 4 --seed 1 --json s1.json
+    python benchmarks/sweep_seeds.py s0.json s1.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from validate_sim import PERSONALISATION_MARGIN_PP, best_profiles  # noqa: E402
+
+Table = dict[str, dict[str, float]]
+
+
+def load_sweep(path: Path) -> tuple[Table, str, int]:
+    """The flat sweep's reduction table (profile -> user -> %), its torque unit and its seed."""
+    try:
+        data = json.loads(path.read_text())
+        fig = data["figures"]["4_personalisation"]
+        return fig["reduction_pct"], fig.get("torque_unit", "per-kg"), int(data["arguments"]["seed"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise SystemExit(f"{path}: not a validate_sim.py --json file with section 4's figures ({exc!r})")
+
+
+def mean_table(tables: list[Table]) -> Table:
+    """Cell-wise mean of tables with the same profiles and users."""
+    return {p: {u: sum(t[p][u] for t in tables) / len(tables) for u in tables[0][p]} for p in tables[0]}
+
+
+def universal(table: Table, users: tuple[str, ...]) -> tuple[str, dict[str, tuple[str, float]], float]:
+    """The profile whose largest shortfall from a user's own best is smallest, the bests, that shortfall."""
+    best = best_profiles(table, users)
+    shortfall = {p: max(best[u][1] - row[u] for u in users) for p, row in table.items()}
+    name = min(shortfall, key=shortfall.get)
+    return name, best, shortfall[name]
+
+
+def held_out_shortfall(pick: Table, score: Table, users: tuple[str, ...]) -> tuple[str, dict[str, float]]:
+    """Universal profile and users' bests chosen on ``pick``; each user's shortfall (pp) on ``score``."""
+    name, best, _ = universal(pick, users)
+    return name, {u: score[best[u][0]][u] - score[name][u] for u in users}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("files", nargs="+", type=Path, help="validate_sim.py --json files, one per seed")
+    args = parser.parse_args(argv)
+    if len(args.files) < 2:
+        parser.error("give at least two files (one per seed)")
+    loaded = [load_sweep(f) for f in args.files]
+    tables = [t for t, _, _ in loaded]
+    units, seeds = {u for _, u, _ in loaded}, [s for _, _, s in loaded]
+    if len(units) != 1:
+        parser.error(f"the files use different sweep torque units: {sorted(units)}")
+    if len(set(seeds)) != len(seeds):
+        parser.error(f"the files must come from different seeds; got seeds {seeds}")
+    if any(set(t) != set(tables[0]) or any(set(t[p]) != set(tables[0][p]) for p in t) for t in tables):
+        parser.error("the files hold different profiles or users")
+    users = tuple(next(iter(tables[0].values())))
+    print(f"{len(tables)} sweeps, torque unit {units.pop()}, seeds {', '.join(map(str, seeds))}; users "
+          f"{', '.join(users)}")
+    for seed, table in zip(seeds, tables):
+        name, _, gap = universal(table, users)
+        print(f"  seed {seed}: closest to universal {name}, largest shortfall {gap:.2f} pp")
+    pooled = mean_table(tables)
+    name, best, gap = universal(pooled, users)
+    print(f"pooled (mean of {len(tables)}): closest to universal {name}, largest shortfall {gap:.2f} pp "
+          f"({'>' if gap > PERSONALISATION_MARGIN_PP else '<='} {PERSONALISATION_MARGIN_PP:.0f} pp)")
+    print("  bests: " + ", ".join(f"{u} {b[0]} ({b[1]:+.2f} %)" for u, b in best.items()))
+    for i, seed in enumerate(seeds):
+        rest = mean_table([t for j, t in enumerate(tables) if j != i])
+        name, gaps = held_out_shortfall(tables[i], rest, users)
+        worst = max(gaps, key=gaps.get)
+        print(f"held out: chosen on seed {seed} ({name} universal), scored on the others: largest shortfall "
+              f"{gaps[worst]:.2f} pp ({worst}); per user " + ", ".join(f"{u} {g:+.2f}" for u, g in gaps.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
