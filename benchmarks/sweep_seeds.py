@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from validate_sim import PERSONALISATION_MARGIN_PP, best_profiles  # noqa: E402
+from validate_sim import PERSONALISATION_MARGIN_PP, closest_to_universal  # noqa: E402
 
 Table = dict[str, dict[str, float]]
 
@@ -50,9 +50,7 @@ def mean_table(tables: list[Table]) -> Table:
 
 def universal(table: Table, users: tuple[str, ...]) -> tuple[str, dict[str, tuple[str, float]], float]:
     """The profile whose largest shortfall from a user's own best is smallest, the bests, that shortfall."""
-    best = best_profiles(table, users)
-    shortfall = {p: max(best[u][1] - row[u] for u in users) for p, row in table.items()}
-    name = min(shortfall, key=shortfall.get)
+    name, best, shortfall = closest_to_universal(table, users)
     return name, best, shortfall[name]
 
 

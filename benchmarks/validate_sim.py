@@ -1019,6 +1019,15 @@ def best_profiles(table: dict[str, dict[str, float]], users: tuple[str, ...]) ->
     return best
 
 
+def closest_to_universal(table: dict[str, dict[str, float]], users: tuple[str, ...]
+                         ) -> tuple[str, dict[str, tuple[str, float]], dict[str, float]]:
+    """The profile whose largest shortfall from a user's own best is smallest; the users' bests; and
+    every profile's largest shortfall (percentage points)."""
+    best = best_profiles(table, users)
+    shortfall = {p: max(best[u][1] - row[u] for u in users) for p, row in table.items()}
+    return min(shortfall, key=shortfall.get), best, shortfall
+
+
 def noise_reference(results: dict[str, dict[str, Any]], terrain: str, users: tuple[str, ...]
                     ) -> dict[str, float]:
     """Apparent % reduction of the dither run (``DITHER_FRACTION``) against the sweep's zero run, per user
@@ -1041,9 +1050,7 @@ def section_sweep(results: dict[str, dict[str, Any]], unit: str) -> tuple[dict[s
     failed = [f"{p}/{u}" for p, row in table.items() for u, v in row.items() if math.isnan(v)]
     if failed:
         raise MissingResult(f"{len(failed)} sweep runs failed, e.g. {failed[:3]}")
-    best = best_profiles(table, SWEEP_USERS)
-    shortfall = {p: max(best[u][1] - row[u] for u in SWEEP_USERS) for p, row in table.items()}
-    universal = min(shortfall, key=shortfall.get)
+    universal, best, shortfall = closest_to_universal(table, SWEEP_USERS)
     fig = {"torque_unit": unit, "grid": grid, "reduction_pct": table, "best": {u: {"profile": b[0], "reduction_pct": b[1]}
                                                                    for u, b in best.items()},
            "largest_shortfall_pp": shortfall, "most_universal": universal,
