@@ -91,7 +91,8 @@ def main(argv: list[str] | None = None) -> int:
         name, gaps = held_out_shortfall(tables[i], rest, users)
         worst = max(gaps, key=gaps.get)
         print(f"held out: chosen on seed {seed} ({name} universal), scored on the others: largest shortfall "
-              f"{gaps[worst]:.2f} pp ({worst}); per user " + ", ".join(f"{u} {g:+.2f}" for u, g in gaps.items()))
+              f"{gaps[worst]:.2f} pp ({worst}); per user "
+              + ", ".join(f"{u} {g:+.2f}" for u, g in gaps.items()))
     return 0
 
 

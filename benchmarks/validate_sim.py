@@ -170,11 +170,13 @@ def task_seed(base: int, key: str) -> int:
 
 
 # ---------------------------------------------------------------------------- assistance profiles
-SWEEP_TORQUE_UNITS = ("limit", "per-kg")
-"""Units of the sweep grid's peak torques (``--sweep-torque``); see ``sweep_grid``."""
-TORQUE_UNIT_TEXT = {"limit": "fraction of the device's torque limit", "per-kg": "Nm/kg"}
 _SWEEP_LEVELS = {"limit": (0.75, 0.40, 0.95), "per-kg": (0.12, 0.06, 0.16)}
 """Per unit: the F, E and L families' peak torque, then the M family's low and high peak."""
+SWEEP_TORQUE_UNITS = tuple(_SWEEP_LEVELS)
+"""Units of the sweep grid's peak torques (``--sweep-torque``); see ``sweep_grid``."""
+PEAK_KEY = {"limit": "peak_fraction", "per-kg": "peak_nm_per_kg"}
+"""The key under which a timing profile of each unit carries its signed peak."""
+TORQUE_UNIT_TEXT = {"limit": "fraction of the device's torque limit", "per-kg": "Nm/kg"}
 
 
 def sweep_grid(unit: str = "limit") -> list[dict[str, Any]]:
@@ -203,8 +205,9 @@ def sweep_grid(unit: str = "limit") -> list[dict[str, Any]]:
     Each profile's signed peak is under ``peak_fraction`` (unit ``limit``) or ``peak_nm_per_kg``.
     """
     if unit not in SWEEP_TORQUE_UNITS:
-        raise ValueError(f"unknown sweep torque unit {unit!r}; valid choices: {', '.join(SWEEP_TORQUE_UNITS)}")
-    key = "peak_fraction" if unit == "limit" else "peak_nm_per_kg"
+        raise ValueError(f"unknown sweep torque unit {unit!r}; "
+                         f"valid choices: {', '.join(SWEEP_TORQUE_UNITS)}")
+    key = PEAK_KEY[unit]
     h, lo, hi = _SWEEP_LEVELS[unit]
     grid: list[dict[str, Any]] = []
 
@@ -321,12 +324,12 @@ def make_controller(spec: dict[str, Any], mass_kg: float, limit_nm: float) -> Co
             raise ValueError(f"table_nm must be a finite (2, {N_BINS}) array; got shape {table.shape}")
         return PhaseTorque(lambda side, ph: periodic_interp(table[side], ph), limit_nm)
     if kind == "timing":
-        given = [k for k in ("peak_fraction", "peak_nm_per_kg") if k in spec]
+        given = [k for k in PEAK_KEY.values() if k in spec]
         if len(given) != 1:
-            raise ValueError("a timing controller needs exactly one of peak_fraction, peak_nm_per_kg; "
+            raise ValueError(f"a timing controller needs exactly one of {', '.join(PEAK_KEY.values())}; "
                              f"got {given or 'neither'}")
-        peak_nm = (spec["peak_fraction"] * limit_nm if given[0] == "peak_fraction"
-                   else spec["peak_nm_per_kg"] * mass_kg)
+        peak_nm = (spec[given[0]] * limit_nm if given[0] == PEAK_KEY["limit"]
+                   else spec[given[0]] * mass_kg)
         args = (spec["onset"], spec["peak"], spec["end"], peak_nm)
         timing_profile(np.zeros(1), *args)  # validates the timing once
         return PhaseTorque(lambda side, ph: float(timing_profile(np.array([ph]), *args)[0]), limit_nm)
@@ -1051,8 +1054,8 @@ def section_sweep(results: dict[str, dict[str, Any]], unit: str) -> tuple[dict[s
     if failed:
         raise MissingResult(f"{len(failed)} sweep runs failed, e.g. {failed[:3]}")
     universal, best, shortfall = closest_to_universal(table, SWEEP_USERS)
-    fig = {"torque_unit": unit, "grid": grid, "reduction_pct": table, "best": {u: {"profile": b[0], "reduction_pct": b[1]}
-                                                                   for u, b in best.items()},
+    fig = {"torque_unit": unit, "grid": grid, "reduction_pct": table,
+           "best": {u: {"profile": b[0], "reduction_pct": b[1]} for u, b in best.items()},
            "largest_shortfall_pp": shortfall, "most_universal": universal,
            "noise_reference_pct": noise_reference(results, "flat", SWEEP_USERS),
            "falls": {u: sum(results[f"sweep/flat/{u}/{p}"]["falls"] for p in table) for u in SWEEP_USERS}}
@@ -1278,7 +1281,8 @@ def main(argv: list[str] | None = None) -> int:
                [Check("3", "assistance: metabolic reduction", "", ">= 8 %, negated < 0", None),
                 Check("3", "assistance: EMG direction", "", "profile < zero < negated", None)])
     if "4" in args.sections:
-        report("4_personalisation", "4. Personalisation sweep (P1-P6, flat)", lambda: section_sweep(results, args.sweep_torque),
+        report("4_personalisation", "4. Personalisation sweep (P1-P6, flat)",
+               lambda: section_sweep(results, args.sweep_torque),
                print_sweep, figures, checks,
                [Check("4", "personalisation: best single profile's shortfall", "", "> 2 pp", None)])
     if "5" in args.sections:

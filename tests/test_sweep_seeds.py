@@ -11,8 +11,8 @@ import sweep_seeds
 
 
 def write(path: Path, seed: int, table: dict, unit: str = "limit") -> Path:
-    path.write_text(json.dumps({"arguments": {"seed": seed},
-                                "figures": {"4_personalisation": {"torque_unit": unit, "reduction_pct": table}}}))
+    sweep = {"torque_unit": unit, "reduction_pct": table}
+    path.write_text(json.dumps({"arguments": {"seed": seed}, "figures": {"4_personalisation": sweep}}))
     return path
 
 

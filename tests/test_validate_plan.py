@@ -74,7 +74,8 @@ def test_timing_controller_peak_follows_its_unit() -> None:
 
 def test_sweep_tasks_carry_the_chosen_unit(capsys) -> None:
     args = validate_sim.parse_args(["--sections", "4", "--sweep-torque", "per-kg"])
-    specs = [t["controller"] for t in validate_sim.plan_tasks(args, (), ()) if t["controller"]["kind"] == "timing"]
+    tasks = validate_sim.plan_tasks(args, (), ())
+    specs = [t["controller"] for t in tasks if t["controller"]["kind"] == "timing"]
     assert specs and all("peak_nm_per_kg" in c for c in specs)
     with pytest.raises(SystemExit):
         validate_sim.parse_args(["--sweep-torque", "Nm"])
