@@ -340,10 +340,12 @@ def make_controller(spec: dict[str, Any], mass_kg: float, limit_nm: float) -> Co
 RECORDED = {
     "phase": (2,), "hip_angle": (2,), "hip_torque": (2,), "exo_torque": (2,), "guide": (3,),
     "com_x": (), "metabolic": (), "emg": (), "guide_power": (), "episode": (),
+    "joint_angle": (2, 3), "joint_angle_ref": (2, 3),
 }
 """Per-step series a recorded rollout keeps: gait phase (1), hip angle (rad), human and exo hip torque
 (Nm), guide force (N, N, Nm), CoM x (m), gross metabolic rate (W/kg), mean of the 8 EMG channels (MVC),
-guide power (W), and the index of the session (it changes after a fall)."""
+guide power (W), the index of the session (it changes after a fall), and the hip, knee and ankle angles
+of each leg, measured and the gait planner's set-points (rad; flexion, flexion, dorsiflexion positive)."""
 
 
 @dataclasses.dataclass
@@ -441,6 +443,8 @@ def rollout(user: str, terrain: str, controller_spec: dict[str, Any], seconds: f
             series["emg"][r] = float(np.mean(out.emg))
             series["guide_power"][r] = out.guide_power
             series["episode"][r] = session
+            series["joint_angle"][r] = out.joint_angle
+            series["joint_angle_ref"][r] = out.joint_angle_ref
         if out.fall or not finite:
             falls += int(finite)
             nans += int(not finite)

@@ -1,0 +1,53 @@
+"""benchmarks/gait_phases.py: phase profiles of the joint angles and the events read from them."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import gait_phases
+from gait_phases import EVENTS, GaitEvent, bin_centres, event_extreme, joint_profiles
+
+
+def test_extreme_is_searched_only_inside_the_window():
+    centres = bin_centres()
+    profile = np.cos(2 * np.pi * centres)  # maxima at 0 and 1, minimum at 0.5
+    late = GaitEvent("late max", 0, "max", (0.6, 0.9), (0, 1), (0, 1))
+    value, phase = event_extreme(profile, late)
+    assert phase == pytest.approx(centres[44])  # the window's last bin, the highest inside it
+    assert value == pytest.approx(profile[44])
+    low = GaitEvent("min", 0, "min", (0.3, 0.75), (0, 1), (0, 1))
+    assert event_extreme(profile, low) == pytest.approx((np.cos(2 * np.pi * centres[24]), centres[24]))
+
+
+def test_profiles_average_the_legs_in_degrees_by_each_legs_own_phase():
+    n = 2000
+    phase_left = (np.arange(n) / 100.0) % 1.0
+    phase_right = (phase_left + 0.5) % 1.0
+    angle = np.zeros((n, 2, 3))
+    angle[:, 0, 1] = np.radians(10.0) * np.sin(2 * np.pi * phase_left)  # knee, same curve in its own phase
+    angle[:, 1, 1] = np.radians(30.0) * np.sin(2 * np.pi * phase_right)
+    prof = joint_profiles(angle, np.stack([phase_left, phase_right], axis=1))
+    assert prof.shape == (3, 50)
+    expected = 20.0 * np.sin(2 * np.pi * bin_centres())  # the mean of 10 and 30 deg amplitudes
+    assert np.abs(prof[1] - expected).max() < 1.5  # bin averaging of a 2 %-wide bin
+    assert np.allclose(prof[0], 0.0) and np.allclose(prof[2], 0.0)
+
+
+def test_events_lie_inside_their_search_windows():
+    for ev in EVENTS:
+        lo, hi = ev.window
+        assert lo <= ev.phase[0] < ev.phase[1] <= hi, ev.label
+        assert ev.value_deg[0] < ev.value_deg[1] and ev.kind in ("max", "min")
+
+
+def test_bad_arguments_name_the_valid_choices(capsys):
+    with pytest.raises(SystemExit):
+        gait_phases.main(["--user", "Nobody"])
+    err = capsys.readouterr().err
+    assert "invalid choice: 'Nobody'" in err and "P1" in err and "Hemiparetic" in err
+    with pytest.raises(SystemExit):
+        gait_phases.main(["--every", "0"])
+    assert "--every" in capsys.readouterr().err
