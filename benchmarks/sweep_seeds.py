@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -46,6 +47,18 @@ def load_sweep(path: Path) -> tuple[Table, str, int]:
 def mean_table(tables: list[Table]) -> Table:
     """Cell-wise mean of tables with the same profiles and users."""
     return {p: {u: sum(t[p][u] for t in tables) / len(tables) for u in tables[0][p]} for p in tables[0]}
+
+
+def seed_spread(tables: list[Table]) -> tuple[float, float]:
+    """Seed-to-seed standard deviation of one cell (pp, sample sd over the tables): its mean and its
+    largest value over the cells."""
+    sds = []
+    for p in tables[0]:
+        for u in tables[0][p]:
+            values = [t[p][u] for t in tables]
+            mean = sum(values) / len(values)
+            sds.append(math.sqrt(sum((v - mean) ** 2 for v in values) / (len(values) - 1)))
+    return sum(sds) / len(sds), max(sds)
 
 
 def universal(table: Table, users: tuple[str, ...]) -> tuple[str, dict[str, tuple[str, float]], float]:
@@ -81,6 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     for seed, table in zip(seeds, tables):
         name, _, gap = universal(table, users)
         print(f"  seed {seed}: closest to universal {name}, largest shortfall {gap:.2f} pp")
+    sd_mean, sd_max = seed_spread(tables)
+    print(f"  seed-to-seed sd of a cell: {sd_mean:.2f} pp on average, {sd_max:.2f} at most; standard error of "
+          f"a pooled cell about {sd_mean / math.sqrt(len(tables)):.2f} pp")
     pooled = mean_table(tables)
     name, best, gap = universal(pooled, users)
     print(f"pooled (mean of {len(tables)}): closest to universal {name}, largest shortfall {gap:.2f} pp "

@@ -4,6 +4,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
@@ -29,6 +30,15 @@ def test_pooled_and_held_out_shortfalls() -> None:
     assert gap == pytest.approx(3.0)  # B: 6.5 (ext) - 3.5 (mid)
     name, gaps = sweep_seeds.held_out_shortfall(SEED0, SEED1, ("A", "B"))
     assert name == "mid" and gaps == pytest.approx({"A": 2.0, "B": 3.0})
+
+
+def test_seed_spread_is_the_sample_sd_of_each_cell() -> None:
+    third = {p: {u: v + 2.0 for u, v in row.items()} for p, row in SEED0.items()}
+    third["flex"]["A"] = 6.0  # this cell: 6, 5, 6 -> sd 0.577; the others: x, x +/- 1, x + 2 -> sd 1.0 or 1.53
+    sd_mean, sd_max = sweep_seeds.seed_spread([SEED0, SEED1, third])
+    sds = [np.std([SEED0[p][u], SEED1[p][u], third[p][u]], ddof=1) for p in SEED0 for u in SEED0[p]]
+    assert sd_mean == pytest.approx(np.mean(sds)) and sd_max == pytest.approx(max(sds))
+    assert min(sds) == pytest.approx(np.std([6, 5, 6], ddof=1))
 
 
 def test_cli_prints_pooled_figure(tmp_path, capsys) -> None:
