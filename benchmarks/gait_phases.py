@@ -114,15 +114,16 @@ def main(argv: list[str] | None = None) -> int:
     moment = np.nanmean([phase_average(s["hip_torque"][:, i], s["phase"][:, i]) for i in (0, 1)], axis=0)
     speed = mean_speed(s["com_x"], s["episode"], CONTROL_PERIOD_S)
 
-    print(f"{args.user} on {args.terrain}, zero torque: {args.settle:g} s settling, {args.seconds:g} s recorded "
-          f"(seed {args.seed}; {wall:.0f} s wall); falls {r.falls}, speed {speed:.3f} m/s")
+    print(f"{args.user} on {args.terrain}, zero torque: {args.settle:g} s settling, {args.seconds:g} s "
+          f"recorded (seed {args.seed}; {wall:.0f} s wall); falls {r.falls}, speed {speed:.3f} m/s")
     print(f"\n{'event (DOMAIN.md section 1)':40s} {'measured':>16s} {'planned':>16s}   normative")
     events = []
     for ev in EVENTS:
         v, ph = event_extreme(measured[ev.joint], ev)
         pv, pph = event_extreme(planned[ev.joint], ev)
+        lo, hi = ev.value_deg
         print(f"{ev.label:40s} {v:+6.1f} deg @ {100 * ph:3.0f} % {pv:+6.1f} deg @ {100 * pph:3.0f} %   "
-              f"{ev.value_deg[0]:+.0f} to {ev.value_deg[1]:+.0f} deg @ {100 * ev.phase[0]:.0f}-{100 * ev.phase[1]:.0f} %")
+              f"{lo:+.0f} to {hi:+.0f} deg @ {100 * ev.phase[0]:.0f}-{100 * ev.phase[1]:.0f} %")
         events.append({"event": ev.label, "measured_deg": v, "measured_phase": ph, "planned_deg": pv,
                        "planned_phase": pph, "normative_deg": ev.value_deg, "normative_phase": ev.phase})
 
@@ -137,7 +138,8 @@ def main(argv: list[str] | None = None) -> int:
         args.json.write_text(json.dumps({
             "command": sys.argv, "user": args.user, "terrain": args.terrain, "seed": args.seed,
             "falls": r.falls, "speed_mps": speed, "phase": bin_centres().tolist(),
-            "measured_deg": dict(zip(JOINTS, measured.tolist())), "planned_deg": dict(zip(JOINTS, planned.tolist())),
+            "measured_deg": dict(zip(JOINTS, measured.tolist())),
+            "planned_deg": dict(zip(JOINTS, planned.tolist())),
             "hip_moment_nm_per_kg": (moment / mass).tolist(), "events": events}, indent=1))
         print(f"\nwritten to {args.json}")
     return 0

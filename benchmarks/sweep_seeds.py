@@ -95,8 +95,8 @@ def main(argv: list[str] | None = None) -> int:
         name, _, gap = universal(table, users)
         print(f"  seed {seed}: closest to universal {name}, largest shortfall {gap:.2f} pp")
     sd_mean, sd_max = seed_spread(tables)
-    print(f"  seed-to-seed sd of a cell: {sd_mean:.2f} pp on average, {sd_max:.2f} at most; standard error of "
-          f"a pooled cell about {sd_mean / math.sqrt(len(tables)):.2f} pp")
+    print(f"  seed-to-seed sd of a cell: {sd_mean:.2f} pp on average, {sd_max:.2f} at most; standard error "
+          f"of a pooled cell about {sd_mean / math.sqrt(len(tables)):.2f} pp")
     pooled = mean_table(tables)
     name, best, gap = universal(pooled, users)
     print(f"pooled (mean of {len(tables)}): closest to universal {name}, largest shortfall {gap:.2f} pp "

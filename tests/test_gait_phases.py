@@ -1,5 +1,6 @@
 """benchmarks/gait_phases.py: phase profiles of the joint angles and the events read from them."""
 
+import json
 import sys
 from pathlib import Path
 
@@ -51,3 +52,17 @@ def test_bad_arguments_name_the_valid_choices(capsys):
     with pytest.raises(SystemExit):
         gait_phases.main(["--every", "0"])
     assert "--every" in capsys.readouterr().err
+
+
+def test_short_rollout_writes_profiles_that_track_their_plan(tmp_path, capsys):
+    out = tmp_path / "gait.json"
+    assert gait_phases.main(["--settle", "2", "--seconds", "4", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["falls"] == 0 and 1.0 < data["speed_mps"] < 1.6  # P1's preferred speed is 1.25 m/s
+    assert [e["event"] for e in data["events"]] == [ev.label for ev in EVENTS]
+    for joint in gait_phases.JOINTS:
+        measured, planned = np.array(data["measured_deg"][joint]), np.array(data["planned_deg"][joint])
+        assert measured.shape == planned.shape == (50,)
+        # the joint servos follow the planner: within a few degrees over the cycle (RMS)
+        assert np.sqrt(np.nanmean((measured - planned) ** 2)) < 5.0, joint
+    assert "hip peak extension" in capsys.readouterr().out

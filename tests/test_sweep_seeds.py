@@ -34,7 +34,7 @@ def test_pooled_and_held_out_shortfalls() -> None:
 
 def test_seed_spread_is_the_sample_sd_of_each_cell() -> None:
     third = {p: {u: v + 2.0 for u, v in row.items()} for p, row in SEED0.items()}
-    third["flex"]["A"] = 6.0  # this cell: 6, 5, 6 -> sd 0.577; the others: x, x +/- 1, x + 2 -> sd 1.0 or 1.53
+    third["flex"]["A"] = 6.0  # this cell: 6, 5, 6 -> sd 0.577; the others x, x +/- 1, x + 2: sd 1.0 or 1.53
     sd_mean, sd_max = sweep_seeds.seed_spread([SEED0, SEED1, third])
     sds = [np.std([SEED0[p][u], SEED1[p][u], third[p][u]], ddof=1) for p in SEED0 for u in SEED0[p]]
     assert sd_mean == pytest.approx(np.mean(sds)) and sd_max == pytest.approx(max(sds))
