@@ -77,7 +77,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from olive_bench.agents.profiles import periodic_harmonics, smoothstep, timing_profile  # noqa: F401 - re-exported
+# re-exported for the benchmarks and tests that import them from here
+from olive_bench.agents.profiles import periodic_harmonics, smoothstep, timing_profile  # noqa: F401
 
 # ---------------------------------------------------------------------------- constants
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -338,14 +339,13 @@ def make_controller(spec: dict[str, Any], mass_kg: float, limit_nm: float) -> Co
 
 # ---------------------------------------------------------------------------- rollout
 RECORDED = {
-    "phase": (2,), "hip_angle": (2,), "hip_torque": (2,), "exo_torque": (2,), "guide": (3,),
-    "com_x": (), "metabolic": (), "emg": (), "guide_power": (), "episode": (),
-    "joint_angle": (2, 3), "joint_angle_ref": (2, 3),
+    "phase": (2,), "joint_angle": (2, 3), "joint_angle_ref": (2, 3), "hip_torque": (2,), "exo_torque": (2,),
+    "guide": (3,), "com_x": (), "metabolic": (), "emg": (), "guide_power": (), "episode": (),
 }
-"""Per-step series a recorded rollout keeps: gait phase (1), hip angle (rad), human and exo hip torque
-(Nm), guide force (N, N, Nm), CoM x (m), gross metabolic rate (W/kg), mean of the 8 EMG channels (MVC),
-guide power (W), the index of the session (it changes after a fall), and the hip, knee and ankle angles
-of each leg, measured and the gait planner's set-points (rad; flexion, flexion, dorsiflexion positive)."""
+"""Per-step series a recorded rollout keeps: gait phase (1); the hip, knee and ankle angles of each leg,
+measured and the gait planner's set-points (rad; flexion, flexion, dorsiflexion positive); human and exo
+hip torque (Nm), guide force (N, N, Nm), CoM x (m), gross metabolic rate (W/kg), mean of the 8 EMG
+channels (MVC), guide power (W), and the index of the session (it changes after a fall)."""
 
 
 @dataclasses.dataclass
@@ -434,7 +434,6 @@ def rollout(user: str, terrain: str, controller_spec: dict[str, Any], seconds: f
         if k >= first_rec:
             r = k - first_rec
             series["phase"][r] = out.gait_phase
-            series["hip_angle"][r] = out.joint_angle[:, 0]
             series["hip_torque"][r] = out.human_hip_torque
             series["exo_torque"][r] = out.exo_torque
             series["guide"][r] = out.guide_force
@@ -489,7 +488,7 @@ def task_gait(t: dict[str, Any]) -> dict[str, Any]:
 
     r = rollout(t["user"], t["terrain"], {"kind": "zero"}, SETTLE_S + GAIT_RECORD_S, t["seed"], SETTLE_S)
     s = r.series
-    angle = np.degrees(s["hip_angle"])
+    angle = np.degrees(s["joint_angle"][:, :, 0])  # hips (n, 2)
     angle_prof = np.array([phase_average(angle[:, i], s["phase"][:, i]) for i in (0, 1)])
     moment_prof = np.array([phase_average(s["hip_torque"][:, i], s["phase"][:, i]) for i in (0, 1)])
     weight_n = r.mass_kg * GRAVITY_M_PER_S2
@@ -736,7 +735,8 @@ def run_pool(queue: list[dict[str, Any]], workers: int, seed: int, results: dict
 
 
 def task_total(tasks: list[dict[str, Any]]) -> int:
-    """Number of tasks a run will finish: ``tasks`` and section 3's follow-ups when the flat gait is among them."""
+    """Number of tasks a run will finish: ``tasks``, and section 3's follow-ups when the flat gait is
+    among them."""
     follow = any(t["key"] == f"gait/{REFERENCE_USER}/flat" for t in tasks)
     return len(tasks) + (len(ASSIST_CONDITIONS) if follow else 0)
 
@@ -1263,7 +1263,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"sections {', '.join(args.sections)}: {task_total(tasks)} tasks on {args.workers} spawned workers"
           + (f"; robustness {args.minutes:g} simulated min per task for {', '.join(robust_users)}"
              if "2" in args.sections else "")
-          + (f"; fatigue session {FATIGUE_SESSION_FACTOR * args.minutes:g} min" if "5" in args.sections else ""),
+          + (f"; fatigue session {FATIGUE_SESSION_FACTOR * args.minutes:g} min"
+             if "5" in args.sections else ""),
           flush=True)
     results = run_all(tasks, args.workers, args.seed)
 
