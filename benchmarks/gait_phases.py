@@ -37,7 +37,16 @@ from typing import NamedTuple
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from validate_sim import N_BINS, mean_speed, phase_average, rollout  # noqa: E402
+from validate_sim import (  # noqa: E402
+    HIP_EXTENSION_DEG,
+    HIP_EXTENSION_PHASE,
+    HIP_FLEXION_DEG,
+    HIP_FLEXION_PHASE,
+    N_BINS,
+    leg_profiles,
+    mean_speed,
+    rollout,
+)
 
 JOINTS = ("hip", "knee", "ankle")
 
@@ -57,8 +66,8 @@ class GaitEvent(NamedTuple):
 
 
 EVENTS = (
-    GaitEvent("hip peak extension", 0, "min", (0.3, 0.75), (-10.0, -2.0), (0.52, 0.56)),
-    GaitEvent("hip peak flexion (swing)", 0, "max", (0.7, 1.0), (34.0, 37.0), (0.87, 0.90)),
+    GaitEvent("hip peak extension", 0, "min", (0.3, 0.75), HIP_EXTENSION_DEG, HIP_EXTENSION_PHASE),
+    GaitEvent("hip peak flexion (swing)", 0, "max", (0.7, 1.0), HIP_FLEXION_DEG, HIP_FLEXION_PHASE),
     GaitEvent("knee loading-response peak", 1, "max", (0.0, 0.3), (15.0, 22.0), (0.12, 0.14)),
     GaitEvent("knee swing peak", 1, "max", (0.5, 1.0), (59.0, 65.0), (0.71, 0.76)),
     GaitEvent("ankle loading-response plantarflexion", 2, "min", (0.0, 0.2), (-6.0, -1.0), (0.05, 0.08)),
@@ -76,8 +85,7 @@ def joint_profiles(angle_rad: np.ndarray, phase: np.ndarray) -> np.ndarray:
     """Phase-averaged joint angles (3, N_BINS) (deg), both legs averaged, from per-step angles
     ``angle_rad`` (n, 2, 3) (rad) and each leg's gait phase ``phase`` (n, 2)."""
     deg = np.degrees(angle_rad)
-    per_leg = np.array([[phase_average(deg[:, s, j], phase[:, s]) for j in range(3)] for s in (0, 1)])
-    return np.nanmean(per_leg, axis=0)
+    return np.array([np.nanmean(leg_profiles(deg[:, :, j], phase), axis=0) for j in range(3)])
 
 
 def event_extreme(profile: np.ndarray, event: GaitEvent) -> tuple[float, float]:
@@ -111,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     s = r.series
     measured = joint_profiles(s["joint_angle"], s["phase"])
     planned = joint_profiles(s["joint_angle_ref"], s["phase"])
-    moment = np.nanmean([phase_average(s["hip_torque"][:, i], s["phase"][:, i]) for i in (0, 1)], axis=0)
+    moment = np.nanmean(leg_profiles(s["hip_torque"], s["phase"]), axis=0)
     speed = mean_speed(s["com_x"], s["episode"], CONTROL_PERIOD_S)
 
     print(f"{args.user} on {args.terrain}, zero torque: {args.settle:g} s settling, {args.seconds:g} s "
@@ -128,16 +136,16 @@ def main(argv: list[str] | None = None) -> int:
                        "planned_phase": pph, "normative_deg": ev.value_deg, "normative_phase": ev.phase})
 
     print(f"\n{'phase':>5s}  " + "  ".join(f"{j + ' (plan)':>15s}" for j in JOINTS) + "  hip moment")
-    mass = r.mass_kg
+    mass, centres = r.mass_kg, bin_centres()
     for b in range(0, N_BINS, args.every):
         cells = "  ".join(f"{measured[j, b]:+6.1f} ({planned[j, b]:+6.1f})" for j in range(3))
-        print(f"{100 * bin_centres()[b]:4.0f}%  {cells}  {moment[b] / mass:+.2f} Nm/kg")
+        print(f"{100 * centres[b]:4.0f}%  {cells}  {moment[b] / mass:+.2f} Nm/kg")
 
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({
             "command": sys.argv, "user": args.user, "terrain": args.terrain, "seed": args.seed,
-            "falls": r.falls, "speed_mps": speed, "phase": bin_centres().tolist(),
+            "falls": r.falls, "speed_mps": speed, "phase": centres.tolist(),
             "measured_deg": dict(zip(JOINTS, measured.tolist())),
             "planned_deg": dict(zip(JOINTS, planned.tolist())),
             "hip_moment_nm_per_kg": (moment / mass).tolist(), "events": events}, indent=1))

@@ -253,6 +253,12 @@ def phase_average(values: np.ndarray, phase: np.ndarray, bins: int = N_BINS) -> 
         return np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
 
+def leg_profiles(values: np.ndarray, phase: np.ndarray) -> np.ndarray:
+    """Per-leg phase averages (2, N_BINS) of ``values`` (n, 2), each leg binned by its own gait phase
+    ``phase`` (n, 2)."""
+    return np.array([phase_average(values[:, i], phase[:, i]) for i in (0, 1)])
+
+
 # ---------------------------------------------------------------------------- controllers
 class Controller:
     """Maps the latest step output to the next command (2,), fraction of the torque limit."""
@@ -488,9 +494,8 @@ def task_gait(t: dict[str, Any]) -> dict[str, Any]:
 
     r = rollout(t["user"], t["terrain"], {"kind": "zero"}, SETTLE_S + GAIT_RECORD_S, t["seed"], SETTLE_S)
     s = r.series
-    angle = np.degrees(s["joint_angle"][:, :, 0])  # hips (n, 2)
-    angle_prof = np.array([phase_average(angle[:, i], s["phase"][:, i]) for i in (0, 1)])
-    moment_prof = np.array([phase_average(s["hip_torque"][:, i], s["phase"][:, i]) for i in (0, 1)])
+    angle_prof = leg_profiles(np.degrees(s["joint_angle"][:, :, 0]), s["phase"])  # hips
+    moment_prof = leg_profiles(s["hip_torque"], s["phase"])
     weight_n = r.mass_kg * GRAVITY_M_PER_S2
     return {
         **_counts(r),
