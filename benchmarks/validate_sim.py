@@ -1,7 +1,12 @@
 """Validation envelope of the simulated user: gait, robustness, assistance signal, personalisation.
 
-Every figure printed here comes from a simulation run in this invocation; nothing is read from a
-file or typed in. The five sections follow the issue's 'Validation envelope':
+Every figure printed here comes from a simulation run by this script; nothing is typed in. Each
+finished task is appended to a checkpoint next to ``--json`` (its name + ``.tasks.jsonl``) as it
+finishes, so an interrupted run loses no finished task: the same command continues from them. A
+stored task is reused only when the code (package sources, motor memories, suite specs, this script,
+library versions) and the task's parameters are unchanged; the simulation is deterministic, so it is
+the result a new run would compute. ``--fresh`` runs every task again (for wall-time figures). The
+five sections follow the issue's 'Validation envelope':
 
 1. **Unassisted gait** of P1 (10 s settling, then 40 s recorded) on every terrain: measured mean
    speed from the CoM x position (m/s); phase-averaged hip angle (deg, 50 bins of each leg's own gait
@@ -59,6 +64,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import math
 import multiprocessing
@@ -700,8 +706,10 @@ def follow_up_tasks(task: dict[str, Any], res: dict[str, Any], seed: int,
 
 
 def run_pool(queue: list[dict[str, Any]], workers: int, seed: int, results: dict[str, dict[str, Any]],
-             attempts: dict[str, int], total: int) -> list[dict[str, Any]]:
-    """Run ``queue`` (and its follow-up tasks) in one spawned pool, filling ``results`` and ``attempts``.
+             attempts: dict[str, int], total: int, checkpoint: TaskCheckpoint | None = None
+             ) -> list[dict[str, Any]]:
+    """Run ``queue`` (and its follow-up tasks) in one spawned pool, filling ``results`` and ``attempts``
+    and appending each finished task to ``checkpoint``.
 
     Returns the tasks to retry because a worker process died while they were pending.
     """
@@ -719,7 +727,12 @@ def run_pool(queue: list[dict[str, Any]], workers: int, seed: int, results: dict
         for t in queue:
             submit(t)
         while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            try:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            except KeyboardInterrupt:  # stop the workers now instead of waiting for their tasks to end
+                for proc in getattr(pool, "_processes", {}).values():
+                    proc.terminate()
+                raise
             for fut in done:
                 task = pending.pop(fut)
                 try:
@@ -733,6 +746,8 @@ def run_pool(queue: list[dict[str, Any]], workers: int, seed: int, results: dict
                     res = {"ok": False, "error": error_summary(exc), "wall_s": math.nan}
                 res["attempts"] = attempts[task["key"]]
                 results[task["key"]] = res
+                if checkpoint is not None:
+                    checkpoint.add(task, res)
                 print(f"[{len(results):3d}/{total}] {task['key']:<40} {progress_text(task, res)}", flush=True)
                 for t in follow_up_tasks(task, res, seed, results):
                     submit(t)
@@ -746,18 +761,129 @@ def task_total(tasks: list[dict[str, Any]]) -> int:
     return len(tasks) + (len(ASSIST_CONDITIONS) if follow else 0)
 
 
-def run_all(tasks: list[dict[str, Any]], workers: int, seed: int) -> dict[str, dict[str, Any]]:
+CHECKPOINT_SUFFIX = ".tasks.jsonl"
+"""The checkpoint of a run sits next to its ``--json`` file, with this suffix added to the name."""
+
+
+def checkpoint_path(json_path: Path) -> Path:
+    return json_path.with_name(json_path.name + CHECKPOINT_SUFFIX)
+
+
+def code_fingerprint() -> str:
+    """Hash of what a task's result depends on besides its parameters: the ``olive_bench`` package
+    (sources, shipped motor memories), the suite specs, this script, and the Python, NumPy, MuJoCo and
+    Gymnasium versions."""
+    import olive_bench
+    from olive_bench.specs import suite_dir
+
+    h = hashlib.sha256()
+    pkg, suite = Path(olive_bench.__file__).resolve().parent, suite_dir().resolve()
+    files = [(pkg, f) for f in sorted(pkg.rglob("*")) if f.suffix in (".py", ".npz", ".toml")]
+    files += [(suite, f) for f in sorted(suite.rglob("*.toml"))]
+    files.append((Path(__file__).resolve().parent, Path(__file__).resolve()))
+    for root, f in files:
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    vers = versions()
+    h.update(repr([vers[k] for k in ("python", "numpy", "mujoco", "gymnasium")]).encode())
+    return h.hexdigest()[:16]
+
+
+def task_digest(task: dict[str, Any]) -> str:
+    """Hash of a task's parameters (key, user, terrain, controller, durations, seed, ...)."""
+    return hashlib.sha256(json.dumps(to_jsonable(task), sort_keys=True).encode()).hexdigest()[:16]
+
+
+class TaskCheckpoint:
+    """Finished task results on disk, one JSON line per task, appended as each task finishes.
+
+    An interrupted or crashed run therefore loses no finished task, and the same command run again
+    continues from them. The simulation is deterministic, so a stored result is the one a new run
+    would compute: a line is reused only when its code fingerprint (``code_fingerprint``) and its
+    task's parameters (``task_digest``) equal the current ones, and only if the task succeeded.
+    """
+
+    def __init__(self, path: Path, fingerprint: str) -> None:
+        self.path = path
+        self.fingerprint = fingerprint
+        self._file: Any = None
+
+    def load(self) -> dict[str, tuple[str, dict[str, Any]]]:
+        """``{key: (task digest, result)}`` of the reusable lines; unreadable lines (a write cut short
+        by a crash) and lines of other code are skipped."""
+        found: dict[str, tuple[str, dict[str, Any]]] = {}
+        if not self.path.is_file():
+            return found
+        for line in self.path.read_text().splitlines():
+            try:
+                rec = json.loads(line)
+                if rec["fingerprint"] == self.fingerprint and rec["result"].get("ok"):
+                    found[rec["key"]] = (rec["task"], rec["result"])
+            except (ValueError, KeyError, TypeError, AttributeError):
+                continue
+        return found
+
+    def open(self, keep: dict[str, tuple[str, dict[str, Any]]]) -> None:
+        """Rewrite the file with only the ``keep`` records (atomically), then append from there."""
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp.write_text("".join(self._line(k, d, r) for k, (d, r) in keep.items()))
+        tmp.replace(self.path)
+        self._file = self.path.open("a")
+
+    def add(self, task: dict[str, Any], result: dict[str, Any]) -> None:
+        """Append a finished task and flush it to disk."""
+        if self._file is None or not result.get("ok"):
+            return
+        self._file.write(self._line(task["key"], task_digest(task), result))
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+    def _line(self, key: str, digest: str, result: dict[str, Any]) -> str:
+        rec = {"fingerprint": self.fingerprint, "key": key, "task": digest, "result": to_jsonable(result)}
+        return json.dumps(rec, allow_nan=False) + "\n"
+
+
+def reused_results(tasks: list[dict[str, Any]], stored: dict[str, tuple[str, dict[str, Any]]], seed: int
+                   ) -> tuple[dict[str, dict[str, Any]], list[dict[str, Any]]]:
+    """Split ``tasks`` (with the follow-ups of reused ones) into stored results that can be reused
+    (``{key: result}``, each marked ``reused``) and the tasks still to run."""
+    results: dict[str, dict[str, Any]] = {}
+    to_run: list[dict[str, Any]] = []
+    todo = list(tasks)
+    while todo:
+        task = todo.pop(0)
+        hit = stored.get(task["key"])
+        if hit is None or hit[0] != task_digest(task):
+            to_run.append(task)
+            continue
+        results[task["key"]] = {**hit[1], "reused": True}
+        todo.extend(follow_up_tasks(task, hit[1], seed, results))
+    return results, to_run
+
+
+def run_all(tasks: list[dict[str, Any]], workers: int, seed: int,
+            checkpoint: TaskCheckpoint | None = None,
+            reused: dict[str, dict[str, Any]] | None = None) -> dict[str, dict[str, Any]]:
     """Run every task in spawned process pools, adding section 3's tasks once the flat gait is known.
 
     A task that raises comes back with ``ok`` False and an ``error``. When a worker process dies (the
     pool breaks), every unfinished task is retried in a new pool after ``RETRY_WAIT_S``, up to
-    ``MAX_ATTEMPTS`` attempts in all; after that it is recorded as an error. Returns ``{key: result}``.
+    ``MAX_ATTEMPTS`` attempts in all; after that it is recorded as an error. ``reused``: results of
+    earlier runs (``reused_results``) that are not run again; each new result is appended to
+    ``checkpoint`` as it arrives. Returns ``{key: result}``.
     """
-    results: dict[str, dict[str, Any]] = {}
+    results: dict[str, dict[str, Any]] = dict(reused or {})
     attempts: dict[str, int] = {}
+    total = len(results) + task_total(tasks)
     queue = list(tasks)
     while queue:
-        retry = run_pool(queue, workers, seed, results, attempts, task_total(tasks))
+        retry = run_pool(queue, workers, seed, results, attempts, total, checkpoint)
         queue = [t for t in retry if t["key"] not in results]
         if queue:
             print(f"      a worker process died; retrying {len(queue)} unfinished tasks in a new pool in "
@@ -1234,6 +1360,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="unit of the sweep grid's peak torques: 'limit' (default, fractions of the "
                              "device's torque limit, the same Nm for every user) or 'per-kg' (Nm/kg, the "
                              "same for every user; capped by the heaviest user's limit)")
+    parser.add_argument("--fresh", action="store_true",
+                        help="run every task again instead of reusing the finished tasks of an earlier "
+                             f"run of the same code (kept in the --json file's name + {CHECKPOINT_SUFFIX!r})")
     parser.add_argument("--sections", default=",".join(SECTIONS),
                         help="comma-separated sections to run and check (default all: 1,2,3,4,5)")
     args = parser.parse_args(argv)
@@ -1271,7 +1400,21 @@ def main(argv: list[str] | None = None) -> int:
           + (f"; fatigue session {FATIGUE_SESSION_FACTOR * args.minutes:g} min"
              if "5" in args.sections else ""),
           flush=True)
-    results = run_all(tasks, args.workers, args.seed)
+    checkpoint = TaskCheckpoint(checkpoint_path(args.json), code_fingerprint())
+    stored = {} if args.fresh else checkpoint.load()
+    reused, tasks = reused_results(tasks, stored, args.seed)
+    if reused:
+        print(f"reusing {len(reused)} finished tasks of an earlier run of the same code from "
+              f"{checkpoint.path} (--fresh runs them again)", flush=True)
+    checkpoint.open({k: stored[k] for k in reused})
+    try:
+        results = run_all(tasks, args.workers, args.seed, checkpoint, reused)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: the finished tasks are kept in {checkpoint.path}; the same command "
+              "continues from them", flush=True)
+        return 130
+    finally:
+        checkpoint.close()
 
     figures: dict[str, Any] = {}
     checks: list[Check] = []
@@ -1311,8 +1454,10 @@ def main(argv: list[str] | None = None) -> int:
     for c in checks:
         print(f"  {c.status:<5} [{c.section}] {c.name}: {c.value} (bound {c.bound})")
     n_pass = sum(c.passed is True for c in checks)
+    n_reused = sum(bool(r.get("reused")) for r in results.values())
     print(f"  {n_pass}/{len(checks)} PASS, {sum(c.passed is False for c in checks)} FAIL, "
-          f"{sum(c.passed is None for c in checks)} ERROR; {len(errors)} task errors; wall time {wall:.0f} s")
+          f"{sum(c.passed is None for c in checks)} ERROR; {len(errors)} task errors; wall time {wall:.0f} s"
+          + (f" ({n_reused} of {len(results)} tasks reused from {checkpoint.path})" if n_reused else ""))
     payload = {
         "command": command, "versions": vers, "arguments": {k: str(v) for k, v in vars(args).items()},
         "wall_s": wall, "checks": [dataclasses.asdict(c) | {"status": c.status} for c in checks],

@@ -1,0 +1,90 @@
+"""benchmarks/validate_sim.py keeps every finished task on disk, so an interrupted run loses none of them."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import validate_sim
+
+SCRIPT = Path(validate_sim.__file__)
+
+
+def _task(key: str, seed: int = 0) -> dict:
+    return {"key": key, "kind": "gait", "user": "P2", "terrain": "flat", "seed": seed}
+
+
+def test_only_successful_tasks_of_the_same_code_and_parameters_are_reused(tmp_path: Path) -> None:
+    path = tmp_path / "v.json.tasks.jsonl"
+    ckpt = validate_sim.TaskCheckpoint(path, "code-a")
+    ckpt.open({})
+    ckpt.add(_task("gait/P2/flat"), {"ok": True, "speed_mps": 1.3, "wall_s": 2.0})
+    ckpt.add(_task("gait/P2/slope"), {"ok": False, "error": "boom", "wall_s": 1.0})
+    ckpt.close()
+    with path.open("a") as f:
+        f.write('{"fingerprint": "code-a", "key": "gait/P2/sta')  # a line cut short by a crash
+    stored = validate_sim.TaskCheckpoint(path, "code-a").load()
+    assert set(stored) == {"gait/P2/flat"}
+    assert validate_sim.TaskCheckpoint(path, "code-b").load() == {}
+
+    tasks = [_task("gait/P2/flat"), _task("gait/P2/slope"), _task("gait/P2/uneven")]
+    reused, to_run = validate_sim.reused_results(tasks, stored, seed=0)
+    assert reused == {"gait/P2/flat": {"ok": True, "speed_mps": 1.3, "wall_s": 2.0, "reused": True}}
+    assert [t["key"] for t in to_run] == ["gait/P2/slope", "gait/P2/uneven"]
+    # the same key with other parameters (here the seed) is run again
+    reused, to_run = validate_sim.reused_results([_task("gait/P2/flat", seed=7)], stored, seed=0)
+    assert reused == {} and len(to_run) == 1
+
+
+def test_follow_ups_of_a_reused_flat_gait_are_planned(tmp_path: Path) -> None:
+    gait = {"key": "gait/P1/flat", "kind": "gait", "user": "P1", "terrain": "flat", "seed": 3}
+    moment = np.sin(np.linspace(0.0, 2.0 * np.pi, validate_sim.N_BINS))
+    result = {"ok": True, "mass_kg": 70.0, "hip_moment_nm": [list(40.0 * moment)] * 2}
+    stored = {"gait/P1/flat": (validate_sim.task_digest(gait), result)}
+    reused, to_run = validate_sim.reused_results([gait], stored, seed=0)
+    assert list(reused) == ["gait/P1/flat"]
+    follow_ups = sorted(f"assist/P1/flat/{c}" for c in validate_sim.ASSIST_CONDITIONS)
+    assert sorted(t["key"] for t in to_run) == follow_ups
+    # once they are stored as well, nothing is left to run
+    stored |= {t["key"]: (validate_sim.task_digest(t), {"ok": True}) for t in to_run}
+    reused, to_run = validate_sim.reused_results([gait], stored, seed=0)
+    assert to_run == [] and len(reused) == 1 + len(validate_sim.ASSIST_CONDITIONS)
+
+
+def _lines(path: Path) -> list[dict]:
+    return [json.loads(x) for x in path.read_text().splitlines()] if path.is_file() else []
+
+
+def test_an_interrupted_run_keeps_its_finished_tasks_and_the_same_command_continues(tmp_path: Path) -> None:
+    out_json = tmp_path / "v.json"
+    ckpt = validate_sim.checkpoint_path(out_json)
+    cmd = [sys.executable, str(SCRIPT), "--sections", "1", "--workers", "2", "--json", str(out_json)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    deadline = time.monotonic() + 300
+    while not _lines(ckpt) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert _lines(ckpt), "no task finished within 300 s"
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole process group
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, out
+    assert "interrupted: the finished tasks are kept in" in out
+    assert not out_json.exists()
+    kept = {rec["key"]: rec["result"] for rec in _lines(ckpt)}
+    assert 1 <= len(kept) < 10
+
+    again = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert f"reusing {len(kept)} finished tasks" in again.stdout
+    payload = json.loads(out_json.read_text())
+    assert len(payload["tasks"]) == 10 and all(r["ok"] for r in payload["tasks"].values())
+    for key, result in kept.items():  # reused as stored, not run again
+        assert payload["tasks"][key] == {**result, "reused": True}
+    assert sum(bool(r.get("reused")) for r in payload["tasks"].values()) == len(kept)
+    assert len(_lines(ckpt)) == 10
