@@ -26,7 +26,6 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from validate_sim import PERSONALISATION_MARGIN_PP, closest_to_universal  # noqa: E402
