@@ -40,8 +40,9 @@ five sections follow the issue's 'Validation envelope':
 Runs execute in a pool of spawned processes (``--workers``, default 2), one task per user x terrain
 x condition (or profile); each finished task prints a progress line, and a task that raises is
 reported with a traceback summary instead of stopping the script. The summary lists PASS / FAIL
-(or ERROR where a run failed) per figure; the exit status is 0 whatever the outcome, like every
-script in ``benchmarks/``. All figures, the command line and the versions go to ``--json``.
+(or ERROR where a run failed) per figure; the exit status is 0 whatever the checks' outcome, like
+every script in ``benchmarks/``, and 130 after Ctrl-C. All figures, the command line and the versions
+go to ``--json``.
 
     python benchmarks/validate_sim.py --quick         # smoke run: 60 s robustness, P1 and Hemiparetic
     python benchmarks/validate_sim.py                 # full run: 10 simulated minutes per robustness task
