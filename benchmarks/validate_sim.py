@@ -86,6 +86,7 @@ import numpy as np
 
 # re-exported for the benchmarks and tests that import them from here
 from olive_bench.agents.profiles import periodic_harmonics, smoothstep, timing_profile  # noqa: F401
+from olive_bench.harness.files import write_text_atomically
 
 # ---------------------------------------------------------------------------- constants
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -826,10 +827,7 @@ class TaskCheckpoint:
 
     def open(self, keep: dict[str, tuple[str, dict[str, Any]]]) -> None:
         """Rewrite the file with only the ``keep`` records (atomically), then append from there."""
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        tmp.write_text("".join(self._line(k, d, r) for k, (d, r) in keep.items()))
-        tmp.replace(self.path)
+        write_text_atomically(self.path, "".join(self._line(k, d, r) for k, (d, r) in keep.items()))
         self._file = self.path.open("a")
 
     def add(self, task: dict[str, Any], result: dict[str, Any]) -> None:
@@ -1314,10 +1312,7 @@ def to_jsonable(x: Any) -> Any:
 
 def write_json(path: Path, payload: dict[str, Any]) -> None:
     """Write atomically (temporary file, then rename), creating the folder."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(to_jsonable(payload), indent=1, allow_nan=False) + "\n")
-    tmp.replace(path)
+    write_text_atomically(path, json.dumps(to_jsonable(payload), indent=1, allow_nan=False) + "\n")
 
 
 def header(title: str) -> None:
