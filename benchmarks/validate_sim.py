@@ -71,6 +71,7 @@ import math
 import multiprocessing
 import platform
 import shlex
+import signal
 import sys
 import time
 import traceback
@@ -1339,6 +1340,10 @@ def report(name: str, title: str, analyse: Callable[[], tuple[dict[str, Any], li
     return fig
 
 
+def _raise_keyboard_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -1403,6 +1408,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"reusing {len(reused)} finished tasks of an earlier run of the same code from "
               f"{checkpoint.path} (--fresh runs them again)", flush=True)
     checkpoint.open({k: stored[k] for k in reused})
+    # SIGTERM (kill, a batch system's stop) ends the run like Ctrl-C: the workers are stopped with it
+    # instead of computing on as orphans
+    previous_term = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)
     try:
         results = run_all(tasks, args.workers, args.seed, checkpoint, reused)
     except KeyboardInterrupt:
@@ -1410,6 +1418,7 @@ def main(argv: list[str] | None = None) -> int:
               "continues from them", flush=True)
         return 130
     finally:
+        signal.signal(signal.SIGTERM, previous_term)
         checkpoint.close()
 
     figures: dict[str, Any] = {}

@@ -88,3 +88,25 @@ def test_an_interrupted_run_keeps_its_finished_tasks_and_the_same_command_contin
         assert payload["tasks"][key] == {**result, "reused": True}
     assert sum(bool(r.get("reused")) for r in payload["tasks"].values()) == len(kept)
     assert len(_lines(ckpt)) == 10
+
+
+def test_sigterm_stops_the_run_with_its_workers_and_keeps_the_finished_tasks(tmp_path: Path) -> None:
+    out_json = tmp_path / "v.json"
+    ckpt = validate_sim.checkpoint_path(out_json)
+    cmd = [sys.executable, str(SCRIPT), "--sections", "1", "--workers", "2", "--json", str(out_json)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 300
+    while not _lines(ckpt) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert _lines(ckpt), "no task finished within 300 s"
+    workers = [int(p) for p in Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()]
+    assert workers, "the run has no worker processes"
+    proc.send_signal(signal.SIGTERM)  # to the main process only, as `kill` does
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, out
+    assert "interrupted: the finished tasks are kept in" in out
+    assert len(_lines(ckpt)) >= 1
+    deadline = time.monotonic() + 10
+    while any(Path(f"/proc/{w}").exists() for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(Path(f"/proc/{w}").exists() for w in workers), "worker processes outlived the run"
