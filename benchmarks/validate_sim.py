@@ -812,7 +812,7 @@ class TaskCheckpoint:
         self._file: Any = None
 
     def load(self) -> dict[str, tuple[str, dict[str, Any]]]:
-        """``{key: (task digest, result)}`` of the reusable lines; unreadable lines (a write cut short
+        """``{task digest: (key, result)}`` of the reusable lines; unreadable lines (a write cut short
         by a crash) and lines of other code are skipped."""
         found: dict[str, tuple[str, dict[str, Any]]] = {}
         if not self.path.is_file():
@@ -821,14 +821,14 @@ class TaskCheckpoint:
             try:
                 rec = json.loads(line)
                 if rec["fingerprint"] == self.fingerprint and rec["result"].get("ok"):
-                    found[rec["key"]] = (rec["task"], rec["result"])
+                    found[rec["task"]] = (rec["key"], rec["result"])
             except (ValueError, KeyError, TypeError, AttributeError):
                 continue
         return found
 
     def open(self, keep: dict[str, tuple[str, dict[str, Any]]]) -> None:
-        """Rewrite the file with only the ``keep`` records (atomically), then append from there."""
-        write_text_atomically(self.path, "".join(self._line(k, d, r) for k, (d, r) in keep.items()))
+        """Rewrite the file with only the ``keep`` records (``load``'s form; atomically), then append."""
+        write_text_atomically(self.path, "".join(self._line(k, d, r) for d, (k, r) in keep.items()))
         self._file = self.path.open("a")
 
     def add(self, task: dict[str, Any], result: dict[str, Any]) -> None:
@@ -858,8 +858,8 @@ def reused_results(tasks: list[dict[str, Any]], stored: dict[str, tuple[str, dic
     todo = list(tasks)
     while todo:
         task = todo.pop(0)
-        hit = stored.get(task["key"])
-        if hit is None or hit[0] != task_digest(task):
+        hit = stored.get(task_digest(task))
+        if hit is None or hit[0] != task["key"]:
             to_run.append(task)
             continue
         results[task["key"]] = {**hit[1], "reused": True}
@@ -1407,7 +1407,7 @@ def main(argv: list[str] | None = None) -> int:
     if reused:
         print(f"reusing {len(reused)} finished tasks of an earlier run of the same code from "
               f"{checkpoint.path} (--fresh runs them again)", flush=True)
-    checkpoint.open({k: stored[k] for k in reused})
+    checkpoint.open(stored)  # every line of this code, also those of other --sections or --seed
     # SIGTERM (kill, a batch system's stop) ends the run like Ctrl-C: the workers are stopped with it
     # instead of computing on as orphans
     previous_term = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)

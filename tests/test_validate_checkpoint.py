@@ -30,7 +30,7 @@ def test_only_successful_tasks_of_the_same_code_and_parameters_are_reused(tmp_pa
     with path.open("a") as f:
         f.write('{"fingerprint": "code-a", "key": "gait/P2/sta')  # a line cut short by a crash
     stored = validate_sim.TaskCheckpoint(path, "code-a").load()
-    assert set(stored) == {"gait/P2/flat"}
+    assert [key for key, _ in stored.values()] == ["gait/P2/flat"]
     assert validate_sim.TaskCheckpoint(path, "code-b").load() == {}
 
     tasks = [_task("gait/P2/flat"), _task("gait/P2/slope"), _task("gait/P2/uneven")]
@@ -46,13 +46,13 @@ def test_follow_ups_of_a_reused_flat_gait_are_planned(tmp_path: Path) -> None:
     gait = {"key": "gait/P1/flat", "kind": "gait", "user": "P1", "terrain": "flat", "seed": 3}
     moment = np.sin(np.linspace(0.0, 2.0 * np.pi, validate_sim.N_BINS))
     result = {"ok": True, "mass_kg": 70.0, "hip_moment_nm": [list(40.0 * moment)] * 2}
-    stored = {"gait/P1/flat": (validate_sim.task_digest(gait), result)}
+    stored = {validate_sim.task_digest(gait): ("gait/P1/flat", result)}
     reused, to_run = validate_sim.reused_results([gait], stored, seed=0)
     assert list(reused) == ["gait/P1/flat"]
     follow_ups = sorted(f"assist/P1/flat/{c}" for c in validate_sim.ASSIST_CONDITIONS)
     assert sorted(t["key"] for t in to_run) == follow_ups
     # once they are stored as well, nothing is left to run
-    stored |= {t["key"]: (validate_sim.task_digest(t), {"ok": True}) for t in to_run}
+    stored |= {validate_sim.task_digest(t): (t["key"], {"ok": True}) for t in to_run}
     reused, to_run = validate_sim.reused_results([gait], stored, seed=0)
     assert to_run == [] and len(reused) == 1 + len(validate_sim.ASSIST_CONDITIONS)
 
