@@ -57,20 +57,26 @@ def test_cycle_phase_is_nan_outside_complete_cycles():
     assert phase[100] == 0.0 and phase[150] == pytest.approx(0.5) and phase[299] == pytest.approx(0.99)
 
 
-@pytest.fixture(scope="module")
-def p1_flat_contacts() -> dict[str, np.ndarray]:
-    sim = ExoSimulator("P1", "flat")
+def record_flat(user: str, steps: int = 2000, settle: int = 500) -> dict[str, np.ndarray]:
+    """Zero-torque walk of ``user`` on flat ground: foot loads (N), planner phase and guide force of the
+    steps after the first ``settle``."""
+    sim = ExoSimulator(user, "flat")
     out = sim.reset(np.random.default_rng(0))
     loads = FootLoads(sim.model, sim.h.foot_bodies.tolist())
     rows: dict[str, list] = {"load": [], "phase": [], "guide": []}
-    for _ in range(2000):
+    for _ in range(steps):
         out = sim.step(np.zeros(2))
         rows["load"].append(loads(sim.data))
         rows["phase"].append(out.gait_phase)
         rows["guide"].append(out.guide_force)
-    res = {k: np.asarray(v)[500:] for k, v in rows.items()}
+    res = {k: np.asarray(v)[settle:] for k, v in rows.items()}
     res["weight_n"] = np.array(sim.total_mass_kg * 9.81)
     return res
+
+
+@pytest.fixture(scope="module")
+def p1_flat_contacts() -> dict[str, np.ndarray]:
+    return record_flat("P1")
 
 
 def test_the_feet_carry_the_body_weight(p1_flat_contacts):
@@ -81,15 +87,27 @@ def test_the_feet_carry_the_body_weight(p1_flat_contacts):
     assert (c["load"] > CONTACT_THRESHOLD_N).any(axis=1).mean() > 0.95  # a walk, almost never airborne
 
 
-def test_contact_cycle_has_the_planners_stride_and_a_normative_stance(p1_flat_contacts):
-    c = p1_flat_contacts
+def assert_contact_stride_is_planned_stride(c: dict[str, np.ndarray]) -> dict:
+    """Each leg's contact cycle lasts the planner's stride (2 %) and counts (nearly) every stride."""
     n = len(c["load"])
     clock = contact_clock(c["load"], np.zeros(n), c["phase"], CONTROL_PERIOD_S)
-    planned = np.flatnonzero((c["phase"][1:, 0] < 0.2) & (c["phase"][:-1, 0] > 0.8))
-    planned_stride = np.diff(planned).mean()
     for side in (0, 1):
+        planned = np.flatnonzero((c["phase"][1:, side] < 0.2) & (c["phase"][:-1, side] > 0.8))
+        planned_stride = np.diff(planned).mean()
         assert clock["cycles"][side] >= int(n / planned_stride) - 2
         wraps = np.flatnonzero(np.diff(clock["phase"][:, side]) < -0.5)  # one per initial contact
-        assert np.diff(wraps).mean() == pytest.approx(planned_stride, rel=0.02)
+        assert np.diff(wraps).mean() == pytest.approx(planned_stride, rel=0.02), side
+    return clock
+
+
+def test_contact_cycle_has_the_planners_stride_and_a_normative_stance(p1_flat_contacts):
+    clock = assert_contact_stride_is_planned_stride(p1_flat_contacts)
     assert 0.55 < clock["stance_fraction"] < 0.65  # DOMAIN.md section 1: foot-off at 58 % (59:41)
     assert abs(clock["planner_phase_at_contact"]) < 0.1  # the foot lands close to its planned strike
+
+
+def test_the_paretic_foots_landing_rebound_does_not_start_a_cycle():
+    """The hemiparetic user's paretic (right) foot leaves the ground for about 0.18 s after it lands: one
+    stride must still be one contact cycle on that leg (with a 0.15 s rebound limit it was two)."""
+    clock = assert_contact_stride_is_planned_stride(record_flat("Hemiparetic", steps=2500))
+    assert abs(clock["cycles"][0] - clock["cycles"][1]) <= 1
