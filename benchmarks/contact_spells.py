@@ -26,11 +26,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from validate_sim import rollout  # noqa: E402
+from validate_sim import rollout
 
-from olive_bench.sim.gait_events import CONTACT_THRESHOLD_N, MIN_UNLOADED_S  # noqa: E402
-from olive_bench.sim.simulator import CONTROL_PERIOD_S  # noqa: E402
-from olive_bench.specs import terrain_names, user_names  # noqa: E402
+from olive_bench.sim.gait_events import CONTACT_THRESHOLD_N, MIN_UNLOADED_S
+from olive_bench.sim.simulator import CONTROL_PERIOD_S
+from olive_bench.specs import terrain_names, user_names
 
 
 def unloaded_spells(loaded: np.ndarray) -> np.ndarray:
