@@ -40,7 +40,7 @@ from typing import NamedTuple
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from validate_sim import (  # noqa: E402
+from validate_sim import (
     HIP_EXTENSION_DEG,
     HIP_EXTENSION_PHASE,
     HIP_FLEXION_DEG,

@@ -28,7 +28,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from validate_sim import PERSONALISATION_MARGIN_PP, closest_to_universal  # noqa: E402
+from validate_sim import PERSONALISATION_MARGIN_PP, closest_to_universal
 
 Table = dict[str, dict[str, float]]
 
