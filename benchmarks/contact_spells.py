@@ -28,22 +28,19 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from validate_sim import rollout
 
-from olive_bench.sim.gait_events import CONTACT_THRESHOLD_N, MIN_UNLOADED_S
+from olive_bench.sim.gait_events import CONTACT_THRESHOLD_N, MIN_UNLOADED_S, contact_events
 from olive_bench.sim.simulator import CONTROL_PERIOD_S
 from olive_bench.specs import terrain_names, user_names
 
 
 def unloaded_spells(loaded: np.ndarray) -> np.ndarray:
-    """Lengths (steps) of the runs of unloaded steps in ``loaded`` (n,) bool that end in a load (a spell
-    still open at the end of the series is not counted: its length is unknown)."""
-    spells, run = [], 0
-    for on in loaded.tolist():
-        if not on:
-            run += 1
-        elif run:
-            spells.append(run)
-            run = 0
-    return np.array(spells, dtype=int)
+    """Lengths (steps) of the unloaded spells of ``loaded`` (n,) bool that lie wholly inside the series,
+    from the foot-off before each initial contact (``contact_events`` with no minimum length). Spells
+    cut by the series' start or end are left out (their length is unknown), and so is the first one of
+    a series that starts loaded (``contact_events`` has no foot-off for a landing it did not see)."""
+    starts, offs = contact_events(loaded, min_unloaded_steps=1)
+    pairs = max(len(starts) - 1, 0)  # offs[k] is the foot-off just before starts[k + 1]
+    return starts[1:1 + pairs] - offs[:pairs]
 
 
 def main() -> None:

@@ -23,10 +23,10 @@ CONTACT_THRESHOLD_N = 20.0
 of about 10-50 N (unverified typical values); 20 N is about 3 % of the lightest user's weight."""
 MIN_UNLOADED_S = 0.25
 """A foot must have been unloaded this long (s) before a load starts a new cycle. Shorter unloaded
-spells are the rebound of a landing, not a swing. Measured on flat ground (nine users, zero torque, 25 s
-after 5 s, seed 0): rebounds last at most 0.19 s (the hemiparetic user's paretic foot; 0.15 s for P3
-and P4), swings at least 0.32 s. On stairs and slopes rebounds reach 0.28 s and swings can be as short
-as 0.30 s, so there the two are not cleanly separated by any threshold."""
+spells are the rebound of a landing, not a swing. Measured on flat ground (``benchmarks/contact_spells.py``:
+nine users, zero torque, 25 s after 5 s, seed 0): rebounds last at most 0.19 s (the hemiparetic user's
+paretic foot), swings at least 0.36 s. On stairs and the course rebounds reach 0.28 s and swings can be
+as short as 0.30 s, so there no threshold cleanly separates the two."""
 
 
 class FootLoads:
