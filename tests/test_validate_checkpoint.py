@@ -65,8 +65,14 @@ def test_an_interrupted_run_keeps_its_finished_tasks_and_the_same_command_contin
     out_json = tmp_path / "v.json"
     ckpt = validate_sim.checkpoint_path(out_json)
     cmd = [sys.executable, str(SCRIPT), "--sections", "1", "--workers", "2", "--json", str(out_json)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)
+    # a test runner started in the background (``cmd &``) has SIGINT ignored, and the script would
+    # inherit that; a handler of ours is reset to the default at exec, as in a terminal
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                start_new_session=True)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     deadline = time.monotonic() + 300
     while not _lines(ckpt) and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.2)
