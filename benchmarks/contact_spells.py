@@ -68,7 +68,7 @@ def main() -> None:
     for terrain in args.terrains:
         for user in args.users:
             r = rollout(user, terrain, {"kind": "zero"}, args.settle + args.seconds, args.seed,
-                        record_from_s=args.settle)
+                        record_from_s=args.settle, record_loads=True)
             for side, foot in enumerate(("left", "right")):
                 spells = unloaded_spells(r.series["foot_load"][:, side] > CONTACT_THRESHOLD_N) * CONTROL_PERIOD_S
                 rebounds, swings = spells[spells < args.split], spells[spells >= args.split]

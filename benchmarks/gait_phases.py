@@ -120,7 +120,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--settle must be >= 0, --seconds > 0 and --every >= 1")
 
     t0 = time.perf_counter()
-    r = rollout(args.user, args.terrain, {"kind": "zero"}, args.settle + args.seconds, args.seed, args.settle)
+    r = rollout(args.user, args.terrain, {"kind": "zero"}, args.settle + args.seconds, args.seed, args.settle,
+                record_loads=True)
     wall = time.perf_counter() - t0
     s = r.series
     clock = contact_clock(s["foot_load"], s["episode"], s["phase"], CONTROL_PERIOD_S)

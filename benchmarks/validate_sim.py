@@ -94,6 +94,7 @@ from olive_bench.harness.files import write_text_atomically
 from olive_bench.sim.gait_events import (
     CONTACT_THRESHOLD_N,
     MIN_UNLOADED_S,
+    FootLoads,
     contact_events,
     cycle_phase,
     stance_fractions,
@@ -402,13 +403,14 @@ def make_controller(spec: dict[str, Any], mass_kg: float, limit_nm: float) -> Co
 # ---------------------------------------------------------------------------- rollout
 RECORDED = {
     "phase": (2,), "joint_angle": (2, 3), "joint_angle_ref": (2, 3), "hip_torque": (2,), "exo_torque": (2,),
-    "guide": (3,), "com_x": (), "metabolic": (), "emg": (), "guide_power": (), "episode": (), "foot_load": (2,),
+    "guide": (3,), "com_x": (), "metabolic": (), "emg": (), "guide_power": (), "episode": (),
 }
 """Per-step series a recorded rollout keeps: gait phase (1); the hip, knee and ankle angles of each leg,
 measured and the gait planner's set-points (rad; flexion, flexion, dorsiflexion positive); human and exo
 hip torque (Nm), guide force (N, N, Nm), CoM x (m), gross metabolic rate (W/kg), mean of the 8 EMG
-channels (MVC), guide power (W), the index of the session (it changes after a fall), and the normal
-contact force under each foot (N, ``olive_bench.sim.gait_events.FootLoads``)."""
+channels (MVC), guide power (W) and the index of the session (it changes after a fall). With
+``record_loads`` also ``foot_load`` (2,): the normal contact force under each foot (N,
+``olive_bench.sim.gait_events.FootLoads``)."""
 
 
 @dataclasses.dataclass
@@ -463,7 +465,7 @@ def _add_counts(total: dict[str, int], more: dict[str, int]) -> None:
 
 
 def rollout(user: str, terrain: str, controller_spec: dict[str, Any], seconds: float, seed: int,
-            record_from_s: float | None = None) -> Rollout:
+            record_from_s: float | None = None, record_loads: bool = False) -> Rollout:
     """Walk ``seconds`` of simulated time under a controller; restart from a new seed after a fall or a NaN.
 
     Args:
@@ -472,17 +474,19 @@ def rollout(user: str, terrain: str, controller_spec: dict[str, Any], seconds: f
         seconds: simulated time to use up (s); the steps of a restart's first measurement are not counted.
         seed: seed of the first session; session ``i`` uses ``[seed, i]``.
         record_from_s: keep per-step series (``RECORDED``) from this simulated time on; None keeps none.
+        record_loads: also keep ``foot_load`` (each foot's contact force, for the contact cycle); it is
+            left out otherwise, because summing the contacts every step costs time no other task needs.
     """
-    from olive_bench.sim.gait_events import FootLoads
     from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
 
     sim = ExoSimulator(user, terrain)
-    foot_loads = FootLoads(sim.model, sim.h.foot_bodies.tolist())
+    foot_loads = FootLoads(sim.model, sim.h.foot_bodies.tolist()) if record_loads else None
     mass, limit = float(sim.user.mass_kg), float(sim.device.torque_limit_nm)
     ctrl = make_controller(controller_spec, mass, limit)
     n = steps_for(seconds)
     first_rec = n if record_from_s is None else min(n, steps_for(record_from_s))
-    series = {k: np.empty((n - first_rec, *shape)) for k, shape in RECORDED.items()}
+    shapes = RECORDED | ({"foot_load": (2,)} if record_loads else {})
+    series = {k: np.empty((n - first_rec, *shape)) for k, shape in shapes.items()}
     warnings: dict[str, int] = {}
     safety: dict[str, int] = {}
     falls = nans = 0
@@ -509,7 +513,8 @@ def rollout(user: str, terrain: str, controller_spec: dict[str, Any], seconds: f
             series["episode"][r] = session
             series["joint_angle"][r] = out.joint_angle
             series["joint_angle_ref"][r] = out.joint_angle_ref
-            series["foot_load"][r] = foot_loads(sim.data)
+            if foot_loads is not None:
+                series["foot_load"][r] = foot_loads(sim.data)
         if out.fall or not finite:
             falls += int(finite)
             nans += int(not finite)
@@ -554,7 +559,8 @@ def task_gait(t: dict[str, Any]) -> dict[str, Any]:
     from olive_bench.sim.physiology import BASAL_W_PER_KG
     from olive_bench.sim.simulator import CONTROL_PERIOD_S
 
-    r = rollout(t["user"], t["terrain"], {"kind": "zero"}, SETTLE_S + GAIT_RECORD_S, t["seed"], SETTLE_S)
+    r = rollout(t["user"], t["terrain"], {"kind": "zero"}, SETTLE_S + GAIT_RECORD_S, t["seed"], SETTLE_S,
+                record_loads=True)
     s = r.series
     angle_prof = leg_profiles(np.degrees(s["joint_angle"][:, :, 0]), s["phase"])  # hips
     moment_prof = leg_profiles(s["hip_torque"], s["phase"])
