@@ -43,6 +43,11 @@ def unloaded_spells(loaded: np.ndarray) -> np.ndarray:
     return starts[1:1 + pairs] - offs[:pairs]
 
 
+def bound_separates(longest_rebound_s: float, shortest_swing_s: float) -> bool:
+    """Whether ``MIN_UNLOADED_S`` is above every rebound and at most every swing."""
+    return longest_rebound_s < MIN_UNLOADED_S <= shortest_swing_s
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     users, terrains = sorted(user_names()), sorted(terrain_names())
@@ -75,12 +80,13 @@ def main() -> None:
                 longest = float(rebounds.max()) if rebounds.size else 0.0
                 shortest = float(swings.min()) if swings.size else np.inf
                 worst_rebound, shortest_swing = max(worst_rebound, longest), min(shortest_swing, shortest)
-                ok = longest < MIN_UNLOADED_S <= shortest
+                ok = bound_separates(longest, shortest)
                 median = f"{np.median(swings):8.2f}" if swings.size else f"{'-':>8s}"
                 print(f"{user:12s} {terrain:8s} {foot:5s} {r.falls:5d}  {rebounds.size:8d} {longest:9.2f}  "
                       f"{swings.size:6d} {shortest:10.2f} {median}  {'yes' if ok else 'NO'}", flush=True)
     print(f"longest rebound {worst_rebound:.2f} s, shortest swing {shortest_swing:.2f} s; "
-          f"MIN_UNLOADED_S {MIN_UNLOADED_S:g} s {'separates them' if worst_rebound < MIN_UNLOADED_S <= shortest_swing else 'does NOT separate them'} "
+          f"MIN_UNLOADED_S {MIN_UNLOADED_S:g} s "
+          f"{'separates them' if bound_separates(worst_rebound, shortest_swing) else 'does NOT separate them'} "
           f"({time.time() - t0:.0f} s wall)")
 
 
