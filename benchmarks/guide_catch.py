@@ -24,6 +24,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 
+from olive_bench.sim.progress import window_speeds
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
 from olive_bench.specs import terrain_names, user_names
 
@@ -62,7 +63,6 @@ def walk(user: str, terrain: str, seed: int, seconds: float) -> Run:
     out = sim.reset(np.random.default_rng(seed))
     early_before = sim.planner.early_strikes
     steps = round(seconds / CONTROL_PERIOD_S)
-    window = round(WINDOW_S / CONTROL_PERIOD_S)
     catches = active = strikes = 0
     was_active = fell = False
     vertical = np.empty(steps)
@@ -79,8 +79,8 @@ def walk(user: str, terrain: str, seed: int, seconds: float) -> Run:
         strikes += int(np.sum(out.heel_strike))
         fell = fell or bool(out.fall)
     rms = 100 * float(np.sqrt(np.mean(np.square(vertical)))) / (sim.user.mass_kg * GRAVITY)
-    ends = np.arange(window, steps + 1, window)
-    slowest = float(np.min((x[ends] - x[ends - window]) / WINDOW_S)) if ends.size else math.nan
+    speeds = window_speeds(x, CONTROL_PERIOD_S, WINDOW_S)
+    slowest = float(speeds.min()) if speeds.size else math.nan
     return Run(catches, active / steps, rms, fell, slowest, strikes, sim.planner.early_strikes - early_before)
 
 

@@ -102,6 +102,7 @@ from olive_bench.sim.gait_events import (
     phase_binned_mean,
     stance_fractions,
 )
+from olive_bench.sim.progress import MIN_WINDOW_SPEED_MPS, STALL_WINDOW_S
 
 # ---------------------------------------------------------------------------- constants
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -115,14 +116,9 @@ QUICK_USERS = ("P1", "Hemiparetic")
 SWEEP_USERS = ("P1", "P2", "P3", "P4", "P5", "P6")
 CONDITIONS = ("zero", "random", "adversarial")
 """Robustness conditions: no torque, uniform random torque, full torque against the user's hip moment."""
-STALL_WINDOW_S = 30.0
-MIN_WINDOW_SPEED_MPS = 0.2
-"""A robustness task stalls if the CoM advances more slowly than this over any ``STALL_WINDOW_S`` of one
-session (windows that a fall cuts short are left out). A walker that stops is no fall, and standing
-still costs less effort than walking: without this check an agent could 'save' effort by stalling the
-user. The slowest 10 s windows of zero-torque walking (``benchmarks/guide_catch.py``, nine users x
-three seeds x 40 s, commit 59f838a) were 0.42 m/s on stairs and 0.40 m/s on the course; before steps
-ended at an early touch (``human.EARLY_STRIKE_FROM``) P5 stalled on the slope at 0.08-0.09 m/s."""
+# A robustness task stalls if the CoM advances more slowly than MIN_WINDOW_SPEED_MPS over any
+# STALL_WINDOW_S of one session (windows that a fall cuts short are left out): the environment's own
+# definition (olive_bench.sim.progress, which gives the measurements behind both numbers).
 
 REFERENCE_USER = "P1"
 NOMINAL_SPEED_MPS = 1.25

@@ -116,6 +116,10 @@ def make_run(agent: str, user_index: int, seed_index: int = 0, privileged: bool 
                 "guide_work_j_per_m": 5.0 - AGENTS.index(agent),
                 "exo_torque_rms_nm": 0.0 if agent == "unassisted" else 3.2,
                 "reward_mean": 0.6,
+                # rule-based stalls its second user's first session once; the slowest window differs by agent
+                "stalled_windows": int(agent == "rule-based" and user_index == 1 and session == 0),
+                "slowest_window_speed_mps": 0.15 if agent == "rule-based" and user_index == 1 and session == 0
+                else 1.0 - 0.1 * AGENTS.index(agent),
                 "latency_ms": {"p50": 0.05 * (1 + AGENTS.index(agent)), "p99": 0.2, "mean": 0.06},
             }
         )
@@ -443,6 +447,16 @@ def test_render_writes_markdown_and_four_figures(built: tuple[Path, dict[str, An
     assert "min-max normalised across the compared methods" in text and "Not comparable across tables" in text
     assert "| unassisted (reference) |" in text
     assert "Latency p50 / p99 (ms)" in text and "Guide work (J/m)" in text
+    assert "| Stalls (slowest 30 s, m/s) |" in text
+
+
+def test_stalls_are_counted_beside_falls(built: tuple[Path, dict[str, Any]]) -> None:
+    seeds = len(SEEDS)
+    stalled = {a: entry_of(built[1], a)["safety"] for a in AGENTS}
+    assert stalled["rule-based"]["stalled_sessions"] == seeds  # user 1, session 0, once per seed
+    assert stalled["rule-based"]["slowest_window_speed_mps"] == pytest.approx(0.15)
+    assert stalled["static"]["stalled_sessions"] == 0
+    assert stalled["static"]["slowest_window_speed_mps"] == pytest.approx(0.9)
 
 
 def test_minmax_table_differs_from_fixed_reference_scores(built: tuple[Path, dict[str, Any]]) -> None:

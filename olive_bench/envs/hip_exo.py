@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from olive_bench.sim.progress import MIN_WINDOW_SPEED_MPS, STALL_WINDOW_S, StallMonitor
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator, StepOutput
 from olive_bench.sim.terrain import INTENTS
 from olive_bench.specs import terrain_names, user_names
@@ -124,6 +125,12 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
     or a thigh touching the ground; ``info["fall"]``). A shank grazing a stair nose is a stumble, not
     a fall. ``truncated`` by the registered time limit.
 
+    A user who stops walking without falling is not terminated: ``info["stalled"]`` is True while the
+    CoM advanced less than ``MIN_WINDOW_SPEED_MPS`` (0.2 m/s) over the last ``STALL_WINDOW_S`` (30 s).
+    A stall is a result to score (the harness counts stalled windows per session, and the leaderboard
+    reports them beside falls), not an end: a user can start walking again, and ending the episode
+    would let a controller that slows its user down escape the rest of the session.
+
     ## Arguments
     ``user`` (a name in ``envs/users``), ``terrain`` (a name in ``envs/terrains``), ``population`` (a
     tuple of users drawn uniformly at each reset instead of ``user``), ``context`` ("none" or
@@ -172,6 +179,8 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         self._renderer: Any = None
         self._renderer_model: Any = None
         self._walking_steps = 0
+        self._stall = StallMonitor(CONTROL_PERIOD_S, STALL_WINDOW_S, MIN_WINDOW_SPEED_MPS)
+        self._stalled = False
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -183,6 +192,8 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         session_rng = np.random.default_rng(self.np_random.integers(2**63))
         out = self.sim.reset(session_rng)
         self._walking_steps = 0
+        self._stall.reset(float(out.com[0]))
+        self._stalled = False
         self._init_reward_state(out)
         obs = self._observation(out)
         _, terms = self._reward(out)
@@ -199,6 +210,7 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"action must be finite; got {a.tolist()}")
         out = self.sim.step(a)
         self._walking_steps += int(out.heel_strike.sum())
+        self._stalled = self._stall.update(float(out.com[0]))
         obs = self._observation(out)
         reward, terms = self._reward(out)
         return obs, reward, bool(out.fall), False, self._info(out, terms)
@@ -297,6 +309,7 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
             "terrain": out.terrain,
             "intent": out.intent,
             "fall": out.fall,
+            "stalled": self._stalled,
             "fatigue": out.fatigue,
             "safety_events": self.sim.safety.as_dict(),
             "reward_terms": terms,

@@ -2,7 +2,8 @@
 
 The agent sees the observation and the reward only; this module reads the ground truth from ``info``
 (and the feet's positions from the simulator, for the margin of stability) and reduces it to the
-per-session record stored in a result file (``SESSION_FIELDS``). Compute time is measured around
+per-session record stored in a result file (``$defs/session`` of ``olive_bench/leaderboard/schema.json``).
+Compute time is measured around
 ``act`` and ``observe`` only.
 """
 
@@ -18,6 +19,7 @@ import numpy as np
 
 from olive_bench.agents.base import AgentContext, Transition
 from olive_bench.harness import metrics
+from olive_bench.sim.progress import MIN_WINDOW_SPEED_MPS, STALL_WINDOW_S, window_speeds
 from olive_bench.sim.terrain import INTENTS
 
 CONTROL_HZ = 100.0
@@ -68,7 +70,7 @@ def _leading_ankle_x(env: Any) -> float:
 def run_session(env: Any, agent: Any, context: AgentContext, env_seed: int, agent_seed: int,
                 walking_steps: int, max_control_steps: int,
                 progress: Callable[[int], None] | None = None) -> dict[str, Any]:
-    """Walk one session and return its record (see :data:`SESSION_FIELDS`).
+    """Walk one session and return its record (``$defs/session`` of the leaderboard schema).
 
     Args:
         env: A made HipExo environment (wrappers allowed); it is reset with ``env_seed``.
@@ -169,6 +171,7 @@ def summarise(rec: _Recorder, height_m: float) -> dict[str, Any]:
     per_stride = [(s, e, *_stride_metrics(com, vel, s, e)) for s, e in strides]
     dt = 1.0 / CONTROL_HZ
     distance = float(np.sum(vel[:, 0]) * dt)
+    windows = window_speeds(com[:, 0], dt, STALL_WINDOW_S)
     guide_positive_work = float(np.sum(np.clip(rec.get("guide_power"), 0.0, None)) * dt)
     heel = np.flatnonzero(np.isfinite(rec.get("mos")))
     omega0 = math.sqrt(metrics.STANDARD_GRAVITY / (LEG_LENGTH_PER_HEIGHT * height_m))
@@ -204,5 +207,7 @@ def summarise(rec: _Recorder, height_m: float) -> dict[str, Any]:
         "exo_torque_rms_nm": float(np.sqrt(np.mean(rec.get("exo_torque") ** 2))),
         "reward_mean": float(rec.get("reward").mean()),
         "distance_m": distance,
+        "stalled_windows": int(np.count_nonzero(windows < MIN_WINDOW_SPEED_MPS)),
+        "slowest_window_speed_mps": float(windows.min()) if windows.size else None,
         "latency_ms": {"p50": lat["p50_ms"], "p99": lat["p99_ms"], "mean": lat["mean_ms"]},
     }

@@ -527,6 +527,8 @@ def derive(
     agent_sessions = [p[2] for p in pairs]
     latency = [s["latency_ms"] for s in agent_sessions]
     event_names = sorted({name for s in agent_sessions for name in s["safety_events"]})
+    slowest = [float(s["slowest_window_speed_mps"]) for s in agent_sessions
+               if s["slowest_window_speed_mps"] is not None]
     return {
         "env_ids": _distinct({"id": r["env"]["id"], "version": int(r["env"]["version"])} for r in agent_runs),
         "seeds": [
@@ -551,6 +553,8 @@ def derive(
         "safety": {
             "sessions": len(agent_sessions),
             "falls": sum(bool(s["fell"]) for s in agent_sessions),
+            "stalled_sessions": sum(int(s["stalled_windows"]) > 0 for s in agent_sessions),
+            "slowest_window_speed_mps": min(slowest) if slowest else None,
             "events": {
                 name: int(sum(int(s["safety_events"].get(name, 0)) for s in agent_sessions))
                 for name in event_names

@@ -3,7 +3,7 @@
 :func:`render` validates a leaderboard file, then writes into a folder:
 
 * ``leaderboard.md``: the fixed-reference score table (IQM with 95 % intervals; the primary,
-  comparable table), raw effort reduction, latency, falls, safety events and guide work; per-terrain
+  comparable table), raw effort reduction, latency, falls, stalls, safety events and guide work; per-terrain
   effort reduction; probabilities of improvement; and a second, clearly labelled paper-style table
   min-max normalised across the compared methods (like the paper's Table 2; not comparable across
   tables);
@@ -75,6 +75,12 @@ def _fmt(value: float, decimals: int = DECIMALS) -> str:
     return f"{value:.{decimals}f}"
 
 
+def _stall_cell(safety: Mapping[str, Any]) -> str:
+    """``stalled sessions (slowest 30 s window in m/s)``; a dash when no session lasted one window."""
+    slowest = safety["slowest_window_speed_mps"]
+    return f"{safety['stalled_sessions']} ({'-' if slowest is None else f'{slowest:.2f}'})"
+
+
 def _cell(interval: Mapping[str, Any], decimals: int = DECIMALS) -> str:
     """``point [low, high]``."""
     point, low, high = (_fmt(interval[k], decimals) for k in ("point", "low", "high"))
@@ -126,6 +132,7 @@ def _score_table(entries: Sequence[Mapping[str, Any]]) -> list[str]:
         "Effort red. (%)",
         "Latency p50 / p99 (ms)",
         "Falls",
+        "Stalls (slowest 30 s, m/s)",
         "Safety events (clipped / rate-limited / ROM stop)",
         "Guide work (J/m)",
     ]
@@ -140,6 +147,7 @@ def _score_table(entries: Sequence[Mapping[str, Any]]) -> list[str]:
             _cell(entry["aggregates"]["raw"]["effort_reduction_pct"][POINT_METRIC], 1),
             f"{entry['latency']['p50_ms']:.3g} / {entry['latency']['p99_ms']:.3g}",
             f"{safety['falls']} / {safety['sessions']}",
+            _stall_cell(safety),
             " / ".join(str(events.get(k, 0)) for k in ("action_clipped", "rate_limited", "rom_stop")),
             _fmt(safety["guide_work_j_per_m_mean"]),
         ]
