@@ -24,7 +24,8 @@ USERS = ("HeavyTall", "Hemiparetic", "Older", "P1", "P2", "P3", "P4", "P5", "P6"
 DEFAULT_CELLS = ([(u, "uneven", c) for u in USERS for c in ("zero", "random", "adversarial")]
                  + [("P2", "course", "adversarial"), ("P2", "slope", "adversarial"), ("HeavyTall", "stairs", "zero"),
                     ("HeavyTall", "course", "zero"), ("P4", "course", "zero"), ("Older", "stairs", "zero"),
-                    ("P2", "stairs", "adversarial"), ("HeavyTall", "stairs", "adversarial")])
+                    ("P2", "stairs", "adversarial"), ("HeavyTall", "stairs", "adversarial"),
+                    ("P1", "course", "adversarial")])
 
 
 def cell(args: tuple[str, str, str]) -> tuple[str, dict, float]:
