@@ -102,7 +102,7 @@ from olive_bench.sim.gait_events import (
     phase_binned_mean,
     stance_fractions,
 )
-from olive_bench.sim.progress import MIN_WINDOW_SPEED_MPS, STALL_WINDOW_S
+from olive_bench.sim.progress import MIN_WINDOW_SPEED_MPS, STALL_WINDOW_S, window_speeds
 
 # ---------------------------------------------------------------------------- constants
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -495,23 +495,19 @@ def rollout(user: str, terrain: str, controller_spec: dict[str, Any], seconds: f
     safety: dict[str, int] = {}
     falls = nans = 0
     session = 0
-    window_steps = steps_for(STALL_WINDOW_S)
-    window_speeds: list[float] = []
+    speeds: list[float] = []
 
     def start(i: int) -> Any:
         ctrl.reset(i)
         return sim.reset(np.random.default_rng([seed, i]))
 
     out = start(session)
-    window_x, window_k = float(out.com[0]), 0
+    track = [float(out.com[0])]  # this session's CoM x, one sample per control step, for its stall windows
     for k in range(n):
         out = sim.step(ctrl(out))
         finite = output_is_finite(out)
-        window_k += 1
-        if window_k == window_steps and finite:
-            x = float(out.com[0])
-            window_speeds.append((x - window_x) / STALL_WINDOW_S)
-            window_x, window_k = x, 0
+        if finite:
+            track.append(float(out.com[0]))
         if k >= first_rec:
             r = k - first_rec
             series["phase"][r] = out.gait_phase
@@ -532,15 +528,17 @@ def rollout(user: str, terrain: str, controller_spec: dict[str, Any], seconds: f
             nans += int(not finite)
             _add_counts(warnings, warning_counts(sim.data))
             _add_counts(safety, sim.safety.as_dict())
+            speeds.extend(window_speeds(np.array(track), CONTROL_PERIOD_S, STALL_WINDOW_S).tolist())
             session += 1
             out = start(session)
-            window_x, window_k = float(out.com[0]), 0
+            track = [float(out.com[0])]
+    speeds.extend(window_speeds(np.array(track), CONTROL_PERIOD_S, STALL_WINDOW_S).tolist())
     _add_counts(warnings, warning_counts(sim.data))
     _add_counts(safety, sim.safety.as_dict())
     return Rollout(user=user, terrain=terrain, sim_s=n * CONTROL_PERIOD_S, sessions=session + 1, falls=falls,
                    nans=nans, warnings=warnings, safety=safety, mass_kg=mass, limit_nm=limit,
                    fatigue_end=[float(x) for x in sim.effort.fatigue], series=series,
-                   window_speeds=window_speeds)
+                   window_speeds=speeds)
 
 
 def mean_speed(com_x: np.ndarray, episode: np.ndarray, dt: float) -> float:

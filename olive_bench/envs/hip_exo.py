@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from olive_bench.sim.progress import MIN_WINDOW_SPEED_MPS, STALL_WINDOW_S, StallMonitor
+from olive_bench.sim.progress import StallMonitor
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator, StepOutput
 from olive_bench.sim.terrain import INTENTS
 from olive_bench.specs import terrain_names, user_names
@@ -179,7 +179,7 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         self._renderer: Any = None
         self._renderer_model: Any = None
         self._walking_steps = 0
-        self._stall = StallMonitor(CONTROL_PERIOD_S, STALL_WINDOW_S, MIN_WINDOW_SPEED_MPS)
+        self._stall = StallMonitor(CONTROL_PERIOD_S)  # STALL_WINDOW_S and MIN_WINDOW_SPEED_MPS
         self._stalled = False
 
     # ------------------------------------------------------------------ Gymnasium API

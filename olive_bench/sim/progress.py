@@ -74,8 +74,7 @@ class StallMonitor:
                  min_speed_mps: float = MIN_WINDOW_SPEED_MPS) -> None:
         if not (np.isfinite(dt) and dt > 0 and np.isfinite(window_s) and window_s >= dt):
             raise ValueError(f"need 0 < dt <= window_s, both finite; got dt {dt}, window_s {window_s}")
-        self.window_s = float(window_s)
-        self.min_advance_m = float(min_speed_mps) * self.window_s
+        self.min_advance_m = float(min_speed_mps) * float(window_s)
         self._track: deque[float] = deque(maxlen=round(window_s / dt) + 1)
 
     def reset(self, x: float) -> None:
