@@ -11,6 +11,7 @@ from olive_bench.sim.human import (
     EARLY_STRIKE_FROM,
     EARLY_STRIKE_LOAD_FRACTION,
     MAX_REANCHOR_M,
+    MAX_STEP_TIME_CHANGE_S,
 )
 from olive_bench.sim.model import GRAVITY_MPS2
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
@@ -61,3 +62,20 @@ def test_light_or_late_touches_leave_the_planned_strike() -> None:
     planner, clock, ankles = planner_with_left_swing_at(0.92)  # within 10 % of the planned strike
     tg = planner.targets(clock, CONTROL_PERIOD_S, CONTROL_PERIOD_S, ankles, (weight, weight))
     assert not tg.heel_strike[0] and planner.early_strikes == 0
+
+
+def test_a_step_cut_short_does_not_shorten_the_next_planned_steps() -> None:
+    """The step-time limit follows the planned steps: after an early strike the next step keeps the
+    user's own step time instead of being capped at the cut-short step plus MAX_STEP_TIME_CHANGE_S."""
+    planner, clock, ankles = planner_with_left_swing_at(0.82)
+    weight = planner.total_mass_kg * GRAVITY_MPS2
+    planner.targets(clock, CONTROL_PERIOD_S, CONTROL_PERIOD_S, ankles, (0.5 * weight, 0.5 * weight))
+    assert planner.early_strikes == 1
+    k = planner._leg_index(clock + CONTROL_PERIOD_S, 0)
+    before, landed, after = planner.footfalls[k - 1], planner.footfalls[k], planner.footfalls[k + 1]
+    cut_short = landed.t - before.t
+    own = planner._step_duration(after.mode, after.side)
+    assert cut_short < landed.planned_dt - 0.05  # the strike came more than 50 ms early
+    assert after.t - landed.t > cut_short + MAX_STEP_TIME_CHANGE_S + 0.01
+    assert after.t - landed.t == pytest.approx(
+        np.clip(own, landed.planned_dt - MAX_STEP_TIME_CHANGE_S, landed.planned_dt + MAX_STEP_TIME_CHANGE_S))

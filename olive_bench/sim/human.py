@@ -71,7 +71,10 @@ MAX_STEP_LENGTHENING_M = 0.12
 """Largest increase of step length from one step to the next on level ground (m)."""
 MAX_STEP_SHORTENING_M = 0.25
 MAX_STEP_TIME_CHANGE_S = 0.05
-"""Largest change of step time from one step to the next (s)."""
+"""Largest change of planned step time from one step to the next (s). The reference is the last step's
+planned time, not its actual one: with the actual time, each step an early strike cut short capped the
+next, and under adversarial torque P1's steps ratcheted down on the course (94 early strikes in 28.8 s
+against 3 at zero torque) until it fell at the first stair riser (validate_sim, 2026-12-17)."""
 PELVIS_LEAD = 0.6
 """At a heel strike the pelvis is this fraction of the step from the trailing to the leading ankle."""
 KNEE_REACH = 0.992
@@ -154,6 +157,8 @@ class Footfall:
     pitch: float
     side: int
     mode: int
+    planned_dt: float = math.nan
+    """Step time (s) from the previous footfall as planned, before any early strike moved ``t``."""
 
 
 @dataclasses.dataclass
@@ -357,10 +362,11 @@ class GaitPlanner:
             mode = GAIT_MODES.index(label)
         else:
             mode = GAIT_MODES.index("level")
-        # step time, too, changes gradually
-        last_dt = prev.t - self.footfalls[-2].t
-        t = prev.t + min(max(self._step_duration(mode, side), last_dt - MAX_STEP_TIME_CHANGE_S), last_dt + MAX_STEP_TIME_CHANGE_S)
-        self.footfalls.append(Footfall(t, best, z, pitch, side, mode))
+        # step time, too, changes gradually, from the last step's planned time: a step that an early
+        # strike cut short does not shorten the next ones (MAX_STEP_TIME_CHANGE_S)
+        last_dt = prev.planned_dt if math.isfinite(prev.planned_dt) else prev.t - self.footfalls[-2].t
+        dt = min(max(self._step_duration(mode, side), last_dt - MAX_STEP_TIME_CHANGE_S), last_dt + MAX_STEP_TIME_CHANGE_S)
+        self.footfalls.append(Footfall(prev.t + dt, best, z, pitch, side, mode, dt))
 
     def reset(self, x0: float, rng: np.random.Generator | None = None) -> GaitTargets:
         """Start walking with the pelvis at ``x0`` (m) at the instant of a right heel strike.
