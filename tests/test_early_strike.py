@@ -12,6 +12,7 @@ from olive_bench.sim.human import (
     EARLY_STRIKE_LOAD_FRACTION,
     MAX_REANCHOR_M,
     MAX_STEP_TIME_CHANGE_S,
+    MIN_STEP_TIME_FRACTION,
 )
 from olive_bench.sim.model import GRAVITY_MPS2
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
@@ -64,18 +65,20 @@ def test_light_or_late_touches_leave_the_planned_strike() -> None:
     assert not tg.heel_strike[0] and planner.early_strikes == 0
 
 
-def test_a_step_cut_short_does_not_shorten_the_next_planned_steps() -> None:
-    """The step-time limit follows the planned steps: after an early strike the next step keeps the
-    user's own step time instead of being capped at the cut-short step plus MAX_STEP_TIME_CHANGE_S."""
+def test_after_a_step_cut_short_the_next_is_quick_but_not_below_the_floor() -> None:
+    """The step-time limit follows the actual steps, so a recovery step after an early strike is quick,
+    but not quicker than MIN_STEP_TIME_FRACTION of the user's own: steps that each end early cannot
+    ratchet down (P1 fell so on the course under adversarial torque)."""
     planner, clock, ankles = planner_with_left_swing_at(0.82)
     weight = planner.total_mass_kg * GRAVITY_MPS2
     planner.targets(clock, CONTROL_PERIOD_S, CONTROL_PERIOD_S, ankles, (0.5 * weight, 0.5 * weight))
     assert planner.early_strikes == 1
     k = planner._leg_index(clock + CONTROL_PERIOD_S, 0)
     before, landed, after = planner.footfalls[k - 1], planner.footfalls[k], planner.footfalls[k + 1]
-    cut_short = landed.t - before.t
+    cut_short, recovery = landed.t - before.t, after.t - landed.t
     own = planner._step_duration(after.mode, after.side)
-    assert cut_short < landed.planned_dt - 0.05  # the strike came more than 50 ms early
-    assert after.t - landed.t > cut_short + MAX_STEP_TIME_CHANGE_S + 0.01
-    assert after.t - landed.t == pytest.approx(
-        np.clip(own, landed.planned_dt - MAX_STEP_TIME_CHANGE_S, landed.planned_dt + MAX_STEP_TIME_CHANGE_S))
+    assert cut_short + MAX_STEP_TIME_CHANGE_S < MIN_STEP_TIME_FRACTION * own  # the floor is what binds here
+    assert recovery == pytest.approx(MIN_STEP_TIME_FRACTION * own)
+    assert recovery < own - 0.05  # still a quick step
+    for a, b in zip(planner.footfalls[k + 1:-1], planner.footfalls[k + 2:]):  # later steps recover gradually
+        assert MIN_STEP_TIME_FRACTION * own - 1e-9 <= b.t - a.t <= own + 1e-9

@@ -71,10 +71,15 @@ MAX_STEP_LENGTHENING_M = 0.12
 """Largest increase of step length from one step to the next on level ground (m)."""
 MAX_STEP_SHORTENING_M = 0.25
 MAX_STEP_TIME_CHANGE_S = 0.05
-"""Largest change of planned step time from one step to the next (s). The reference is the last step's
-planned time, not its actual one: with the actual time, each step an early strike cut short capped the
-next, and under adversarial torque P1's steps ratcheted down on the course (94 early strikes in 28.8 s
-against 3 at zero torque) until it fell at the first stair riser (validate_sim, 2026-12-17)."""
+"""Largest change of step time from one step to the next (s), from the last step's actual time: after a
+step that an early strike cut short, the next one is quick too (a recovery step)."""
+MIN_STEP_TIME_FRACTION = 0.8
+"""No planned step is quicker than this fraction of the user's own step time for its gait mode. Without
+the floor, steps that each end early ratchet down: under adversarial torque on the course P1's early
+strikes came 0.13-0.17 s apart (94 in 28.8 s, against 3 at zero torque) until it fell at the first
+stair riser. Without quick recovery steps at all (the limit measured from the planned step time), P5's
+steps on the 8 deg ascent shrank by 3 cm a step after its first early strike and its walk stalled at
+0.13 m/s. A modelling bound, not a measured human one."""
 PELVIS_LEAD = 0.6
 """At a heel strike the pelvis is this fraction of the step from the trailing to the leading ankle."""
 KNEE_REACH = 0.992
@@ -157,8 +162,6 @@ class Footfall:
     pitch: float
     side: int
     mode: int
-    planned_dt: float = math.nan
-    """Step time (s) from the previous footfall as planned, before any early strike moved ``t``."""
 
 
 @dataclasses.dataclass
@@ -362,11 +365,11 @@ class GaitPlanner:
             mode = GAIT_MODES.index(label)
         else:
             mode = GAIT_MODES.index("level")
-        # step time, too, changes gradually, from the last step's planned time: a step that an early
-        # strike cut short does not shorten the next ones (MAX_STEP_TIME_CHANGE_S)
-        last_dt = prev.planned_dt if math.isfinite(prev.planned_dt) else prev.t - self.footfalls[-2].t
-        dt = min(max(self._step_duration(mode, side), last_dt - MAX_STEP_TIME_CHANGE_S), last_dt + MAX_STEP_TIME_CHANGE_S)
-        self.footfalls.append(Footfall(prev.t + dt, best, z, pitch, side, mode, dt))
+        # step time, too, changes gradually, but never below MIN_STEP_TIME_FRACTION of the user's own
+        own = self._step_duration(mode, side)
+        last_dt = prev.t - self.footfalls[-2].t
+        dt = min(max(own, last_dt - MAX_STEP_TIME_CHANGE_S), last_dt + MAX_STEP_TIME_CHANGE_S)
+        self.footfalls.append(Footfall(prev.t + max(dt, MIN_STEP_TIME_FRACTION * own), best, z, pitch, side, mode))
 
     def reset(self, x0: float, rng: np.random.Generator | None = None) -> GaitTargets:
         """Start walking with the pelvis at ``x0`` (m) at the instant of a right heel strike.
