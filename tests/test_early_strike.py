@@ -65,20 +65,35 @@ def test_light_or_late_touches_leave_the_planned_strike() -> None:
     assert not tg.heel_strike[0] and planner.early_strikes == 0
 
 
-def test_after_a_step_cut_short_the_next_is_quick_but_not_below_the_floor() -> None:
-    """The step-time limit follows the actual steps, so a recovery step after an early strike is quick,
-    but not quicker than MIN_STEP_TIME_FRACTION of the user's own: steps that each end early cannot
-    ratchet down (P1 fell so on the course under adversarial torque)."""
+def test_after_a_step_cut_short_the_next_is_a_quick_recovery_step() -> None:
+    """The step-time limit follows the actual steps: after an early strike the next step is at most
+    MAX_STEP_TIME_CHANGE_S longer than the one cut short, and the steps after it lengthen gradually
+    back to the user's own."""
     planner, clock, ankles = planner_with_left_swing_at(0.82)
     weight = planner.total_mass_kg * GRAVITY_MPS2
     planner.targets(clock, CONTROL_PERIOD_S, CONTROL_PERIOD_S, ankles, (0.5 * weight, 0.5 * weight))
     assert planner.early_strikes == 1
     k = planner._leg_index(clock + CONTROL_PERIOD_S, 0)
-    before, landed, after = planner.footfalls[k - 1], planner.footfalls[k], planner.footfalls[k + 1]
-    cut_short, recovery = landed.t - before.t, after.t - landed.t
-    own = planner._step_duration(after.mode, after.side)
-    assert cut_short + MAX_STEP_TIME_CHANGE_S < MIN_STEP_TIME_FRACTION * own  # the floor is what binds here
-    assert recovery == pytest.approx(MIN_STEP_TIME_FRACTION * own)
-    assert recovery < own - 0.05  # still a quick step
-    for a, b in zip(planner.footfalls[k + 1:-1], planner.footfalls[k + 2:]):  # later steps recover gradually
-        assert MIN_STEP_TIME_FRACTION * own - 1e-9 <= b.t - a.t <= own + 1e-9
+    own = planner._step_duration(0, 0)
+    dts = [b.t - a.t for a, b in zip(planner.footfalls[k - 1:-1], planner.footfalls[k:])]
+    assert dts[0] < own - 0.1  # the step cut short
+    assert dts[1] == pytest.approx(dts[0] + MAX_STEP_TIME_CHANGE_S)  # a quick recovery step
+    for a, b in zip(dts[1:-1], dts[2:]):
+        assert a - 1e-9 <= b <= min(a + MAX_STEP_TIME_CHANGE_S, own) + 1e-9
+
+
+def test_steps_cut_short_again_and_again_do_not_ratchet_below_the_floor() -> None:
+    """No step is planned quicker than MIN_STEP_TIME_FRACTION of the user's own step time, however short
+    the last one was: steps that each end early cannot ratchet down (P1 fell so on the course under
+    adversarial torque, its steps 0.13-0.17 s apart)."""
+    planner, clock, _ = planner_with_left_swing_at(0.5)
+    k = planner._leg_index(clock, 0)
+    own = planner._step_duration(0, 0)
+    planner.footfalls[k + 1].t = planner.footfalls[k].t + 0.1  # a step cut very short
+    del planner.footfalls[k + 2:]
+    for _ in range(4):
+        planner._plan_next()
+    dts = [b.t - a.t for a, b in zip(planner.footfalls[k + 1:-1], planner.footfalls[k + 2:])]
+    assert 0.1 + MAX_STEP_TIME_CHANGE_S < MIN_STEP_TIME_FRACTION * own  # so the floor binds
+    assert dts[0] == pytest.approx(MIN_STEP_TIME_FRACTION * own)
+    assert dts[1:] == pytest.approx([MIN_STEP_TIME_FRACTION * own + MAX_STEP_TIME_CHANGE_S * (i + 1) for i in range(3)])

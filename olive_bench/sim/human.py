@@ -73,13 +73,15 @@ MAX_STEP_SHORTENING_M = 0.25
 MAX_STEP_TIME_CHANGE_S = 0.05
 """Largest change of step time from one step to the next (s), from the last step's actual time: after a
 step that an early strike cut short, the next one is quick too (a recovery step)."""
-MIN_STEP_TIME_FRACTION = 0.8
+MIN_STEP_TIME_FRACTION = 0.5
 """No planned step is quicker than this fraction of the user's own step time for its gait mode. Without
 the floor, steps that each end early ratchet down: under adversarial torque on the course P1's early
 strikes came 0.13-0.17 s apart (94 in 28.8 s, against 3 at zero torque) until it fell at the first
-stair riser. Without quick recovery steps at all (the limit measured from the planned step time), P5's
-steps on the 8 deg ascent shrank by 3 cm a step after its first early strike and its walk stalled at
-0.13 m/s. A modelling bound, not a measured human one."""
+stair riser. Quick recovery steps are needed, too: without them (the limit measured from the planned
+step time) P5's steps on the 8 deg ascent shrank by 3 cm a step after its first early strike and its
+walk stalled at 0.13 m/s, and with the floor at 0.8 P3, P5 and P6 stalled on flat ground under
+adversarial torque (P3: steps of 5 cm every 0.28 s at 0.15 m/s for 10 min). At 0.5 and 0.6 all of
+them walk; 0.5 gave the faster walks. A modelling bound, not a measured human one."""
 PELVIS_LEAD = 0.6
 """At a heel strike the pelvis is this fraction of the step from the trailing to the leading ankle."""
 KNEE_REACH = 0.992
