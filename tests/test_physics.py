@@ -190,7 +190,7 @@ def test_p1_climbs_the_course_stairs_under_adversarial_torque() -> None:
     """validate_sim's cell robust/P1/course/adversarial, first session (seed [2489011676, 0]): full
     torque against the user's hip moment makes nearly every swing foot meet the ground early. Without
     MIN_STEP_TIME_FRACTION the shortened steps ratcheted down and P1 fell at 28.8 s, at the first
-    stair riser (CoM 25.9 m). Now it walks slowly at first (about 0.4 m/s over 5-15 s) but on."""
+    stair riser (CoM 25.9 m). Now it walks on, slowed (10 s windows of 0.44-0.97 m/s; 51 m in 66 s)."""
     run = walk("P1", "course", 66.0, policy=lambda out: -np.sign(out.human_hip_torque), seed=[2489011676, 0])
     assert not run["fall"].any()
     assert run["x"][-1] > 32.0  # up and down both stair flights (risers from 25.0 m, the last tread ends at 31.5 m)
