@@ -9,7 +9,9 @@ where a_j is the activation that joint j's muscles need for the user's own torqu
 co-contraction from reflexive feedback) relative to their capacity, m_j the muscle mass crossing the
 joint, P+ and P- the positive and negative mechanical power of the user's own torque, eta+ = 0.25
 and eta- = 1.2 (Margaria's efficiencies). Assistance changes the user's own torque, hence every term.
-Fatigue lowers capacity, so the same torque needs more activation, more EMG and more energy.
+Fatigue lowers capacity, so the same torque needs more activation, more EMG and more energy. The
+hip's capacity depends on the torque's direction: its flexors are about half as strong as its extensors
+(``HIP_FLEXION_NM_PER_KG``), so which phases assistance unloads changes what it saves.
 """
 
 from __future__ import annotations
@@ -26,7 +28,16 @@ and ankle positive work in walking is largely elastic recoil of the patellar and
 whose apparent efficiency is higher (Sawicki and Ferris 2008 report 0.35-0.6 at the ankle; unverified)."""
 ETA_NEGATIVE = 1.2
 CAPACITY_NM_PER_KG = np.array([2.2, 2.4, 2.0])
-"""Maximal joint torque per kg body mass, hip, knee, ankle, for strength 1 (unverified typical values)."""
+"""Maximal joint torque per kg body mass, hip, knee, ankle, for strength 1, in either direction (unverified
+typical values). The hip's entry is not used: its capacity depends on the direction (next two)."""
+HIP_EXTENSION_NM_PER_KG = {"female": 2.5, "male": 3.0}
+"""Maximal hip extension torque per kg body mass for strength 1, by sex: isokinetic peak torque at
+30 deg/s of young adults, about 3.0 (men) and 2.5 (women) times body weight in Nm/kg x 100 (Kim and
+Jee 2018, J Int Acad Phys Ther Res 9:1426)."""
+HIP_FLEXION_NM_PER_KG = {"female": 2.5 * 0.55, "male": 3.0 * 0.45}
+"""Maximal hip flexion torque per kg body mass for strength 1, by sex: the same study's hip
+flexion-to-extension strength ratios, 0.55 (women) and 0.45 (men), times the extension capacity. The hip
+flexors are about half as strong as the extensors, so the same torque costs a flexor more activation."""
 MUSCLE_MASS_FRACTION = np.array([0.070, 0.030, 0.012])
 """Muscle mass acting at hip, knee and ankle per leg as a fraction of body mass: gluteals, iliopsoas,
 adductors and hamstrings at the hip; vasti at the knee; triceps surae at the ankle (unverified)."""
@@ -54,10 +65,21 @@ _INV_ETA_POSITIVE = 1.0 / ETA_POSITIVE
 class EffortModel:
     """Metabolic rate, activations and fatigue of one user."""
 
-    def __init__(self, mass_kg: float, strength: tuple[float, float], fatigue_rate_per_hour: float) -> None:
+    def __init__(self, mass_kg: float, strength: tuple[float, float], fatigue_rate_per_hour: float,
+                 sex: str) -> None:
+        if sex not in HIP_EXTENSION_NM_PER_KG:
+            raise ValueError(f"unknown sex {sex!r}; valid: {', '.join(sorted(HIP_EXTENSION_NM_PER_KG))}")
         self.mass_kg = mass_kg
-        self.capacity = np.outer(np.asarray(strength), CAPACITY_NM_PER_KG * mass_kg)  # (2, 3) Nm
-        self._capacity_rows: list[list[float]] = self.capacity.tolist()
+        s = np.asarray(strength, dtype=float)[:, None]  # (2, 1)
+        flexing = s * (CAPACITY_NM_PER_KG * mass_kg)
+        flexing[:, 0] = s[:, 0] * HIP_FLEXION_NM_PER_KG[sex] * mass_kg
+        extending = flexing.copy()
+        extending[:, 0] = s[:, 0] * HIP_EXTENSION_NM_PER_KG[sex] * mass_kg
+        self.capacity_flexing = flexing
+        """(2, 3) Nm: capacity of each side's hip, knee and ankle for a flexing (positive) torque."""
+        self.capacity_extending = extending
+        """(2, 3) Nm: the same for an extending (negative) torque; only the hip's differs."""
+        self._capacity_rows = (flexing.tolist(), extending.tolist())
         self.muscle_kg = MUSCLE_MASS_FRACTION * mass_kg  # (3,)
         self.fatigue_rate_per_hour = fatigue_rate_per_hour
         self.fatigue = np.zeros(2)
@@ -83,11 +105,14 @@ class EffortModel:
         n = tau.shape[0]
         add = np.add.reduce  # the reductions of ndarray.sum / .mean without their Python wrappers
         fat0, fat1 = self.fatigue.tolist()
-        # (2, 3) inverse capacities (1/Nm), lowered by fatigue, in scalar arithmetic (six values)
-        inv_cap = [[1.0 / (c * (1.0 - FATIGUE_CAPACITY_SHARE * f)) for c in row]
-                   for row, f in zip(self._capacity_rows, (fat0, fat1))]
-        a_net = np.abs(tau) * np.array(inv_cap)
-        a = np.abs(tau_servo) * np.array([[COCONTRACTION_GAIN * x for x in row] for row in inv_cap])
+        # (2, 3) inverse capacities (1/Nm) for flexing and extending torques, lowered by fatigue, in
+        # scalar arithmetic (six values each)
+        inv_flex, inv_ext = (np.array([[1.0 / (c * (1.0 - FATIGUE_CAPACITY_SHARE * f)) for c in row]
+                                       for row, f in zip(rows, (fat0, fat1))])
+                             for rows in self._capacity_rows)
+        a_net = np.abs(tau) * np.where(tau > 0.0, inv_flex, inv_ext)
+        # co-contraction recruits both muscle groups of a joint: the mean of their inverse capacities
+        a = np.abs(tau_servo) * (COCONTRACTION_GAIN * 0.5 * (inv_flex + inv_ext))
         a += a_net
         np.minimum(a, 1.5, out=a)
         cubes = add((a * a * a).reshape(-1, 3), axis=0)  # a ** ACTIVATION_EXPONENT, summed over steps, sides

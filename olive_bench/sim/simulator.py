@@ -196,7 +196,8 @@ class ExoSimulator:
         self.planner = GaitPlanner(self.user, self.dims, self.terrain, self.total_mass_kg)
         phys = self.user.physiology
         self.memory = MotorMemory(phys.adaptation_rate)
-        self.effort = EffortModel(self.user.mass_kg, (phys.strength_left, phys.strength_right), phys.fatigue_rate_per_hour)
+        self.effort = EffortModel(self.user.mass_kg, (phys.strength_left, phys.strength_right),
+                                  phys.fatigue_rate_per_hour, self.user.sex)
         sens = self.user.sensors
         self.emg = EmgSynthesizer(sens.emg_noise, sens.emg_gain_sd, sens.emg_drift_per_min)
         self.sensors = DeviceSensors(sens.imu_noise)
