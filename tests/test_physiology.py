@@ -1,0 +1,53 @@
+"""The effort model's direction-dependent hip capacity (``olive_bench.sim.physiology``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from olive_bench.sim.physiology import (
+    CAPACITY_NM_PER_KG,
+    HIP_EXTENSION_NM_PER_KG,
+    HIP_FLEXION_NM_PER_KG,
+    EffortModel,
+)
+
+MASS_KG = 70.0
+N = 10  # physics steps in one control period
+
+
+def hip_only(hip_nm: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N, 2, 3) torques with ``hip_nm`` at both hips, no reflexive part, no motion."""
+    tau = np.zeros((N, 2, 3))
+    tau[:, :, 0] = hip_nm
+    return tau, np.zeros_like(tau), np.zeros_like(tau)
+
+
+@pytest.mark.parametrize("sex", ["female", "male"])
+def test_flexing_the_hip_needs_more_activation_than_extending_it(sex: str) -> None:
+    """The same 30 Nm at the hip activates the flexors by the ratio of the two capacities more."""
+    rate_f, a_flex, _ = EffortModel(MASS_KG, (1.0, 1.0), 0.0, sex).step(*hip_only(30.0), 0.01)
+    rate_e, a_ext, _ = EffortModel(MASS_KG, (1.0, 1.0), 0.0, sex).step(*hip_only(-30.0), 0.01)
+    assert a_flex[:, 0] == pytest.approx(30.0 / (HIP_FLEXION_NM_PER_KG[sex] * MASS_KG))
+    assert a_ext[:, 0] == pytest.approx(30.0 / (HIP_EXTENSION_NM_PER_KG[sex] * MASS_KG))
+    assert a_flex[0, 0] / a_ext[0, 0] == pytest.approx(HIP_EXTENSION_NM_PER_KG[sex] / HIP_FLEXION_NM_PER_KG[sex])
+    assert rate_f > rate_e  # more activation, more heat; no motion, so no work in either
+
+
+def test_hip_flexors_are_about_half_as_strong_as_extensors() -> None:
+    """The source's ratios: 0.55 for women, 0.45 for men; extension 2.5 and 3.0 Nm/kg."""
+    for sex, ratio in (("female", 0.55), ("male", 0.45)):
+        assert HIP_FLEXION_NM_PER_KG[sex] / HIP_EXTENSION_NM_PER_KG[sex] == pytest.approx(ratio)
+    assert HIP_EXTENSION_NM_PER_KG["female"] < HIP_EXTENSION_NM_PER_KG["male"]
+
+
+def test_knee_and_ankle_capacities_do_not_depend_on_direction() -> None:
+    model = EffortModel(MASS_KG, (1.0, 0.5), 0.0, "male")
+    np.testing.assert_array_equal(model.capacity_flexing[:, 1:], model.capacity_extending[:, 1:])
+    np.testing.assert_allclose(model.capacity_flexing[:, 1:], np.outer([1.0, 0.5], CAPACITY_NM_PER_KG[1:] * MASS_KG))
+    assert model.capacity_extending[1, 0] == pytest.approx(0.5 * HIP_EXTENSION_NM_PER_KG["male"] * MASS_KG)
+
+
+def test_unknown_sex_names_the_valid_choices() -> None:
+    with pytest.raises(ValueError, match="unknown sex 'other'; valid: female, male"):
+        EffortModel(MASS_KG, (1.0, 1.0), 0.0, "other")
