@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from olive_bench.sim.physiology import (
-    CAPACITY_NM_PER_KG,
     HIP_EXTENSION_NM_PER_KG,
     HIP_FLEXION_NM_PER_KG,
+    KNEE_ANKLE_CAPACITY_NM_PER_KG,
     EffortModel,
 )
 
@@ -44,7 +44,7 @@ def test_hip_flexors_are_about_half_as_strong_as_extensors() -> None:
 def test_knee_and_ankle_capacities_do_not_depend_on_direction() -> None:
     model = EffortModel(MASS_KG, (1.0, 0.5), 0.0, "male")
     np.testing.assert_array_equal(model.capacity_flexing[:, 1:], model.capacity_extending[:, 1:])
-    np.testing.assert_allclose(model.capacity_flexing[:, 1:], np.outer([1.0, 0.5], CAPACITY_NM_PER_KG[1:] * MASS_KG))
+    np.testing.assert_allclose(model.capacity_flexing[:, 1:], np.outer([1.0, 0.5], KNEE_ANKLE_CAPACITY_NM_PER_KG * MASS_KG))
     assert model.capacity_extending[1, 0] == pytest.approx(0.5 * HIP_EXTENSION_NM_PER_KG["male"] * MASS_KG)
 
 

@@ -27,13 +27,13 @@ ETA_POSITIVE = np.array([0.25, 0.7, 0.8])
 and ankle positive work in walking is largely elastic recoil of the patellar and Achilles tendons,
 whose apparent efficiency is higher (Sawicki and Ferris 2008 report 0.35-0.6 at the ankle; unverified)."""
 ETA_NEGATIVE = 1.2
-CAPACITY_NM_PER_KG = np.array([2.2, 2.4, 2.0])
-"""Maximal joint torque per kg body mass, hip, knee, ankle, for strength 1, in either direction (unverified
-typical values). The hip's entry is not used: its capacity depends on the direction (next two)."""
+KNEE_ANKLE_CAPACITY_NM_PER_KG = np.array([2.4, 2.0])
+"""Maximal knee and ankle torque per kg body mass for strength 1, in either direction (unverified typical
+values). The hip's capacity depends on the direction (next two)."""
 HIP_EXTENSION_NM_PER_KG = {"female": 2.5, "male": 3.0}
 """Maximal hip extension torque per kg body mass for strength 1, by sex: isokinetic peak torque at
-30 deg/s of young adults, about 3.0 (men) and 2.5 (women) times body weight in Nm/kg x 100 (Kim and
-Jee 2018, J Int Acad Phys Ther Res 9:1426)."""
+30 deg/s of young adults, about 3.0 (men) and 2.5 (women) Nm/kg (Kim and Jee 2018, J Int Acad Phys Ther
+Res 9:1426, abstract: "about three times" and "2.5 times the body weight" in relative strength)."""
 HIP_FLEXION_NM_PER_KG = {"female": 2.5 * 0.55, "male": 3.0 * 0.45}
 """Maximal hip flexion torque per kg body mass for strength 1, by sex: the same study's hip
 flexion-to-extension strength ratios, 0.55 (women) and 0.45 (men), times the extension capacity. The hip
@@ -71,10 +71,9 @@ class EffortModel:
             raise ValueError(f"unknown sex {sex!r}; valid: {', '.join(sorted(HIP_EXTENSION_NM_PER_KG))}")
         self.mass_kg = mass_kg
         s = np.asarray(strength, dtype=float)[:, None]  # (2, 1)
-        flexing = s * (CAPACITY_NM_PER_KG * mass_kg)
-        flexing[:, 0] = s[:, 0] * HIP_FLEXION_NM_PER_KG[sex] * mass_kg
-        extending = flexing.copy()
-        extending[:, 0] = s[:, 0] * HIP_EXTENSION_NM_PER_KG[sex] * mass_kg
+        knee_ankle = s * (KNEE_ANKLE_CAPACITY_NM_PER_KG * mass_kg)  # (2, 2)
+        flexing = np.hstack([s * HIP_FLEXION_NM_PER_KG[sex] * mass_kg, knee_ankle])
+        extending = np.hstack([s * HIP_EXTENSION_NM_PER_KG[sex] * mass_kg, knee_ankle])
         self.capacity_flexing = flexing
         """(2, 3) Nm: capacity of each side's hip, knee and ankle for a flexing (positive) torque."""
         self.capacity_extending = extending
