@@ -51,3 +51,48 @@ def test_knee_and_ankle_capacities_do_not_depend_on_direction() -> None:
 def test_unknown_sex_names_the_valid_choices() -> None:
     with pytest.raises(ValueError, match="unknown sex 'other'; valid: female, male"):
         EffortModel(MASS_KG, (1.0, 1.0), 0.0, "other")
+
+
+def test_no_fatigue_accrues_without_a_reference_activation() -> None:
+    """The practice walk that measures the reference runs with none: no fatigue, whatever the rate."""
+    model = EffortModel(MASS_KG, (1.0, 1.0), 1.0, "male")
+    assert model.reference_activation is None
+    for _ in range(100):
+        model.step(*hip_only(40.0), 0.01)
+    np.testing.assert_array_equal(model.fatigue, [0.0, 0.0])
+    assert model.mean_activation > 0.0
+
+
+def test_fatigue_accrues_at_the_trait_rate_at_the_reference_activation() -> None:
+    """At the reference activation a side gains fatigue_rate_per_hour per hour; at twice it, twice that."""
+    rate_per_hour, dt = 0.36, 0.01
+    probe = EffortModel(MASS_KG, (1.0, 1.0), rate_per_hour, "female")
+    probe.step(*hip_only(30.0), dt)
+    for multiple in (1.0, 2.0):
+        model = EffortModel(MASS_KG, (1.0, 1.0), rate_per_hour, "female")
+        model.reference_activation = probe.mean_activation / multiple
+        model.step(*hip_only(30.0), dt)
+        np.testing.assert_allclose(model.fatigue, multiple * rate_per_hour / 3600.0 * dt, rtol=1e-12)
+
+
+def test_the_fatigue_reference_is_the_users_own_unassisted_level_walking() -> None:
+    """After a reset the reference is the mean activation of the user's practised walk on flat ground, on
+    every terrain; a fresh zero-torque walk on flat ground works the muscles that hard (within 10 %), so
+    fatigue accrues there at about the user's trait rate."""
+    from olive_bench.sim.simulator import ExoSimulator
+
+    sim = ExoSimulator("P1", "flat")
+    sim.reset(np.random.default_rng(0))
+    reference = sim.effort.reference_activation
+    assert reference is not None and 0.05 < reference < 0.6
+    stairs = ExoSimulator("P1", "stairs")
+    stairs.reset(np.random.default_rng(0))
+    assert stairs.effort.reference_activation == reference
+    activation = []
+    for k in range(2000):
+        sim.step(np.zeros(2))
+        if k >= 500:
+            activation.append(sim.effort.mean_activation)
+    assert np.mean(activation) == pytest.approx(reference, rel=0.10)
+    expected = sim.user.physiology.fatigue_rate_per_hour * 20.0 / 3600.0  # 20 s at about the reference
+    np.testing.assert_allclose(sim.effort.fatigue, expected, rtol=0.15)

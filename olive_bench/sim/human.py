@@ -838,6 +838,9 @@ class MotorMemory:
         self.adaptation_rate = adaptation_rate
         self.warmup_falls = 0
         """Falls during the practice walk that produced this memory (0 for a healthy simulated user)."""
+        self.reference_activation = math.nan
+        """Mean muscle activation (over joints, sides and time) in the settled last part of that practice
+        walk, ``EffortModel.mean_activation``; on level ground it is the user's fatigue reference."""
 
     def copy_from(self, other: MotorMemory) -> None:
         self.base[:] = other.base

@@ -24,6 +24,9 @@ from olive_bench.specs import DeviceSpec, TerrainSpec, UserSpec
 
 _SOURCES = ("human.py", "simulator.py", "model.py", "terrain.py", "physiology.py", "gait_events.py")
 FIELDS = ("base", "push", "lift")
+"""The memory's arrays."""
+SCALARS = ("warmup_falls", "reference_activation")
+"""Its scalars: falls while practising, and the practice walk's mean muscle activation."""
 
 
 def store_dir() -> Path:
@@ -53,7 +56,9 @@ def load(user: UserSpec, device: DeviceSpec, terrain: TerrainSpec) -> dict[str, 
     with np.load(path) as f:
         if str(f["fingerprint"]) != fingerprint(user, device, terrain):
             return None
-        return {k: f[k].copy() for k in (*FIELDS, "warmup_falls")}
+        if any(k not in f for k in (*FIELDS, *SCALARS)):
+            return None  # written by an older version of the store
+        return {k: f[k].copy() for k in (*FIELDS, *SCALARS)}
 
 
 def save(user: UserSpec, device: DeviceSpec, terrain: TerrainSpec, arrays: dict[str, np.ndarray]) -> Path:
@@ -76,7 +81,8 @@ def _regenerate(pair: tuple[str, str]) -> str:
     device = load_device()
     mem = practise_memory(user, device, terrain)
     save(user, device, terrain, {"base": mem.base, "push": mem.push, "lift": mem.lift,
-                                 "warmup_falls": np.array(mem.warmup_falls)})
+                                 "warmup_falls": np.array(mem.warmup_falls),
+                                 "reference_activation": np.array(mem.reference_activation)})
     return f"{pair[0]:12s} {pair[1]:8s} falls while practising: {mem.warmup_falls}"
 
 

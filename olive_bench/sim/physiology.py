@@ -82,7 +82,13 @@ class EffortModel:
         self.muscle_kg = MUSCLE_MASS_FRACTION * mass_kg  # (3,)
         self.fatigue_rate_per_hour = fatigue_rate_per_hour
         self.fatigue = np.zeros(2)
-        self._ref_activation = 0.12  # mean activation of unassisted level walking, for fatigue scaling
+        self.reference_activation: float | None = None
+        """Mean activation (over joints, sides and time) of this user's own unassisted level walking: fatigue
+        accrues at ``fatigue_rate_per_hour`` when a side's mean activation equals it, and in proportion
+        otherwise. None (the default, and during the practice walk that measures it): no fatigue accrues.
+        The simulator sets it from the user's practised level-walking memory at every reset."""
+        self.mean_activation = 0.0
+        """Mean activation over joints, sides and physics steps of the last control period."""
 
     def reset(self) -> None:
         self.fatigue[:] = 0.0
@@ -122,9 +128,12 @@ class EffortModel:
         rate = BASAL_W_PER_KG + METABOLIC_SCALE * (heat + positive - negative / ETA_NEGATIVE) / (n * self.mass_kg)
         mean_a = add(a, axis=0) / n  # (2, 3)
         mean_net = add(a_net, axis=0) / n
-        load0, load1 = (add(mean_a, axis=1) / 3 / self._ref_activation).tolist()  # mean over joints, per side
-        self.fatigue[0] = self._next_fatigue(fat0, load0, dt)
-        self.fatigue[1] = self._next_fatigue(fat1, load1, dt)
+        side_a0, side_a1 = (add(mean_a, axis=1) / 3).tolist()  # mean over joints, per side
+        self.mean_activation = 0.5 * (side_a0 + side_a1)
+        ref = self.reference_activation
+        if ref is not None:
+            self.fatigue[0] = self._next_fatigue(fat0, side_a0 / ref, dt)
+            self.fatigue[1] = self._next_fatigue(fat1, side_a1 / ref, dt)
         return rate, mean_net, mean_a - mean_net
 
     def _next_fatigue(self, fatigue: float, load: float, dt: float) -> float:

@@ -67,6 +67,9 @@ PRACTICE_SETTLE_SHARE = 1.0 / 3.0
 """Share of the practice over which the learning rate falls to zero."""
 PRACTICE_MAX_ERROR_RAD = np.radians(8.0)
 """No practice while a joint is this far off its set-point: a stumble is not practice."""
+FATIGUE_REFERENCE_TERRAIN = "flat"
+"""Fatigue accrues at each user's ``fatigue_rate_per_hour`` when their muscles work as hard as in their own
+unassisted walking on this terrain (the mean activation of its practice walk), on every terrain."""
 
 
 @dataclasses.dataclass
@@ -258,6 +261,8 @@ class ExoSimulator:
         self.emg.reset(rng)
         self.sensors.reset(rng)
         self.memory.copy_from(_warm_memory(self.user, self.device, self.terrain_spec))
+        level = _warm_memory(self.user, self.device, load_terrain(FATIGUE_REFERENCE_TERRAIN))
+        self.effort.reference_activation = level.reference_activation
         self._begin(rng.spawn(1)[0])
         return self.step(np.zeros(2))
 
@@ -450,6 +455,7 @@ def _warm_memory(user: UserSpec, device: DeviceSpec, terrain_spec: TerrainSpec) 
     mem = MotorMemory(user.physiology.adaptation_rate)
     mem.base[:], mem.push[:], mem.lift[:] = stored["base"], stored["push"], stored["lift"]
     mem.warmup_falls = int(stored["warmup_falls"])
+    mem.reference_activation = float(stored["reference_activation"])
     return mem
 
 
@@ -473,10 +479,14 @@ def practise_memory(user: UserSpec, device: DeviceSpec, terrain_spec: TerrainSpe
     settle_from = int(steps * (1.0 - PRACTICE_SETTLE_SHARE))
     zero = np.zeros(2)
     falls = 0
+    settled_activation = []  # mean activation per control step of the settled part, falls excluded
     for k in range(steps):
         sim.practice_rate = BASE_LEARNING_RATE * min(1.0, (steps - k) / max(steps - settle_from, 1))
         if sim.step(zero).fall:
             falls += 1
             sim._begin()
+        elif k >= settle_from:
+            settled_activation.append(sim.effort.mean_activation)
     sim.memory.warmup_falls = falls
+    sim.memory.reference_activation = float(np.mean(settled_activation)) if settled_activation else math.nan
     return sim.memory
