@@ -28,17 +28,19 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from validate_sim import PERSONALISATION_MARGIN_PP, closest_to_universal
+from validate_sim import PERSONALISATION_MARGIN_PP, closest_to_universal, format_slowed
 
 Table = dict[str, dict[str, float]]
 
 
-def load_sweep(path: Path) -> tuple[Table, str, int]:
-    """The flat sweep's reduction table (profile -> user -> %), its torque unit and its seed."""
+def load_sweep(path: Path) -> tuple[Table, str, int, list[dict] | None]:
+    """The flat sweep's reduction table (profile -> user -> %), its torque unit, its seed and its slowed
+    runs (``validate_sim.SLOWED_RUN_FRACTION``; None in files written before they were recorded)."""
     try:
         data = json.loads(path.read_text())
         fig = data["figures"]["4_personalisation"]
-        return fig["reduction_pct"], fig.get("torque_unit", "per-kg"), int(data["arguments"]["seed"])
+        return (fig["reduction_pct"], fig.get("torque_unit", "per-kg"), int(data["arguments"]["seed"]),
+                fig.get("slowed_runs"))
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise SystemExit(f"{path}: not a validate_sim.py --json file with section 4's figures ({exc!r})")
 
@@ -79,8 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     if len(args.files) < 2:
         parser.error("give at least two files (one per seed)")
     loaded = [load_sweep(f) for f in args.files]
-    tables = [t for t, _, _ in loaded]
-    units, seeds = {u for _, u, _ in loaded}, [s for _, _, s in loaded]
+    tables = [t for t, _, _, _ in loaded]
+    units, seeds = {u for _, u, _, _ in loaded}, [s for _, _, s, _ in loaded]
     if len(units) != 1:
         parser.error(f"the files use different sweep torque units: {sorted(units)}")
     if len(set(seeds)) != len(seeds):
@@ -90,9 +92,10 @@ def main(argv: list[str] | None = None) -> int:
     users = tuple(next(iter(tables[0].values())))
     print(f"{len(tables)} sweeps, torque unit {units.pop()}, seeds {', '.join(map(str, seeds))}; users "
           f"{', '.join(users)}")
-    for seed, table in zip(seeds, tables):
+    for seed, table, (_, _, _, slowed) in zip(seeds, tables, loaded):
         name, _, gap = universal(table, users)
-        print(f"  seed {seed}: closest to universal {name}, largest shortfall {gap:.2f} pp")
+        print(f"  seed {seed}: closest to universal {name}, largest shortfall {gap:.2f} pp; "
+              f"{format_slowed(slowed, table, explain=False)}")
     sd_mean, sd_max = seed_spread(tables)
     print(f"  seed-to-seed sd of a cell: {sd_mean:.2f} pp on average, {sd_max:.2f} at most; standard error "
           f"of a pooled cell about {sd_mean / math.sqrt(len(tables)):.2f} pp")
@@ -101,6 +104,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"pooled (mean of {len(tables)}): closest to universal {name}, largest shortfall {gap:.2f} pp "
           f"({'>' if gap > PERSONALISATION_MARGIN_PP else '<='} {PERSONALISATION_MARGIN_PP:.0f} pp)")
     print("  bests: " + ", ".join(f"{u} {b[0]} ({b[1]:+.2f} %)" for u, b in best.items()))
+    slowed_cells = sorted({(r["user"], r["profile"]) for _, _, _, runs in loaded for r in runs or ()})
+    if any(runs is None for _, _, _, runs in loaded):
+        print("  pooled cells holding a slowed run: not known (some files do not record slowed runs)")
+    else:
+        print(f"  pooled cells holding a slowed run (validate_sim.SLOWED_RUN_FRACTION): "
+              + (", ".join(f"{u} {p}" for u, p in slowed_cells) or "none"))
     for i, seed in enumerate(seeds):
         rest = mean_table([t for j, t in enumerate(tables) if j != i])
         name, gaps = held_out_shortfall(tables[i], rest, users)

@@ -172,6 +172,13 @@ SWEEP_WINDOW_S = 120.0
 gait is chaotic: a 1 % torque dither changed a 30 s mean of net metabolic rate by up to 2 % for some
 users (P2, P5), as much as the differences the sweep looks for; 120 s windows about halve that."""
 PERSONALISATION_MARGIN_PP = 2.0
+SLOWED_RUN_FRACTION = 0.8
+"""A sweep run is flagged as slowed when its slowest ``STALL_WINDOW_S`` window is below this fraction of
+the slowest window of the same user's zero-torque run (same seed): that user walked another gait (short
+quick steps), not the same walk with another effort, so its reduction mixes the two. Flagged runs stay in
+the table and are listed. In the five sweeps of seeds 0-4 on fdf0b37 (720 profile runs), every run but
+one kept at least 0.987 of its zero run's slowest window; the one (P6, E2, seed 3) walked at 0.21-0.73
+m/s for 80 s (0.29 of it) at 5.5 W/kg net."""
 DITHER = "dither"
 DITHER_FRACTION = 0.01
 """Noise reference of the sweep: seeded uniform random torque within +/-1 % of the limit (0.15 Nm), a
@@ -1310,6 +1317,23 @@ def noise_reference(results: dict[str, dict[str, Any]], terrain: str, users: tup
     return out
 
 
+def slowed_runs(results: dict[str, dict[str, Any]], terrain: str, users: tuple[str, ...],
+                grid: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The sweep runs whose slowest window is below ``SLOWED_RUN_FRACTION`` of their zero run's: profile,
+    user, both slowest windows (m/s) and their ratio. Runs without the windows are skipped."""
+    out = []
+    for user in users:
+        zero = results.get(f"sweep/{terrain}/{user}/zero", {})
+        ref = zero.get("slowest_window_mps", math.nan) if zero.get("ok") else math.nan
+        for p in grid:
+            run = results.get(f"sweep/{terrain}/{user}/{p['name']}", {})
+            v = run.get("slowest_window_mps", math.nan) if run.get("ok") else math.nan
+            if v < SLOWED_RUN_FRACTION * ref:  # False when either is NaN
+                out.append({"profile": p["name"], "user": user, "slowest_window_mps": v,
+                            "zero_slowest_window_mps": ref, "ratio": v / ref})
+    return out
+
+
 def section_sweep(results: dict[str, dict[str, Any]], unit: str) -> tuple[dict[str, Any], list[Check]]:
     """Section 4: the personalisation sweep on P1-P6, flat, on the grid of torque ``unit``."""
     grid = sweep_grid(unit)
@@ -1324,7 +1348,8 @@ def section_sweep(results: dict[str, dict[str, Any]], unit: str) -> tuple[dict[s
            "best": {u: {"profile": b[0], "reduction_pct": b[1]} for u, b in best.items()},
            "largest_shortfall_pp": shortfall, "most_universal": universal,
            "noise_reference_pct": noise_reference(results, "flat", SWEEP_USERS),
-           "falls": {u: sum(results[f"sweep/flat/{u}/{p}"]["falls"] for p in table) for u in SWEEP_USERS}}
+           "falls": {u: sum(results[f"sweep/flat/{u}/{p}"]["falls"] for p in table) for u in SWEEP_USERS},
+           "slowed_runs": slowed_runs(results, "flat", SWEEP_USERS, grid)}
     check = Check("4", "personalisation: best single profile's shortfall",
                   f"{shortfall[universal]:.2f} pp ({universal})", f"> {PERSONALISATION_MARGIN_PP:.0f} pp",
                   shortfall[universal] > PERSONALISATION_MARGIN_PP)
@@ -1348,6 +1373,22 @@ def print_sweep(fig: dict[str, Any]) -> None:
     print(f"  noise reference (random dither within +/-{100 * DITHER_FRACTION:.0f} % of the limit, apparent "
           "reduction %): "
           + ", ".join(f"{u} {v:+.2f}" for u, v in fig["noise_reference_pct"].items()))
+    print(f"  {format_slowed(fig.get('slowed_runs'), fig['reduction_pct'])}")
+
+
+def format_slowed(slowed: list[dict[str, Any]] | None, table: dict[str, dict[str, float]],
+                  explain: bool = True) -> str:
+    """One line on the slowed runs (``SLOWED_RUN_FRACTION``) of a sweep, with the criterion if ``explain``;
+    ``slowed`` None: an older file without them."""
+    head = "slowed runs" + (f" (slowest {STALL_WINDOW_S:g} s window below {SLOWED_RUN_FRACTION:g} of the "
+                            "user's zero-torque run; kept in the table)" if explain else "")
+    if slowed is None:
+        return f"{head}: not recorded in this file"
+    if not slowed:
+        return f"{head}: none"
+    return f"{head}: " + "; ".join(
+        f"{r['user']} {r['profile']} {r['slowest_window_mps']:.2f} of {r['zero_slowest_window_mps']:.2f} m/s "
+        f"({table[r['profile']][r['user']]:+.1f} %)" for r in slowed)
 
 
 def section_fatigue(results: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], list[Check]]:

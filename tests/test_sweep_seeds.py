@@ -11,8 +11,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import sweep_seeds
 
 
-def write(path: Path, seed: int, table: dict, unit: str = "limit") -> Path:
+def write(path: Path, seed: int, table: dict, unit: str = "limit", slowed: list | None = None) -> Path:
     sweep = {"torque_unit": unit, "reduction_pct": table}
+    if slowed is not None:
+        sweep["slowed_runs"] = slowed
     path.write_text(json.dumps({"arguments": {"seed": seed}, "figures": {"4_personalisation": sweep}}))
     return path
 
@@ -59,3 +61,37 @@ def test_cli_refuses_files_that_cannot_be_pooled(tmp_path, capsys) -> None:
     (tmp_path / "d.json").write_text("{}")
     with pytest.raises(SystemExit, match="not a validate_sim.py --json file"):
         sweep_seeds.main([a, str(tmp_path / "d.json")])
+
+
+def run_result(slowest_mps: float, ok: bool = True) -> dict:
+    return {"ok": ok, "slowest_window_mps": slowest_mps, "net_metabolic_w_per_kg": 2.0, "falls": 0}
+
+
+def test_a_run_much_slower_than_its_zero_run_is_flagged_as_slowed() -> None:
+    """Below SLOWED_RUN_FRACTION of the zero run's slowest window: flagged; at or above, or failed: not."""
+    from validate_sim import SLOWED_RUN_FRACTION, slowed_runs
+
+    grid = [{"name": "slow"}, {"name": "edge"}, {"name": "fine"}, {"name": "failed"}]
+    results = {"sweep/flat/A/zero": run_result(1.25),
+               "sweep/flat/A/slow": run_result(0.40),
+               "sweep/flat/A/edge": run_result(SLOWED_RUN_FRACTION * 1.25),
+               "sweep/flat/A/fine": run_result(1.24),
+               "sweep/flat/A/failed": run_result(0.1, ok=False)}
+    slowed = slowed_runs(results, "flat", ("A", "B"), grid)  # B has no runs at all
+    assert [(r["user"], r["profile"]) for r in slowed] == [("A", "slow")]
+    assert slowed[0]["ratio"] == pytest.approx(0.32)
+
+
+def test_cli_names_the_pooled_cells_that_hold_a_slowed_run(tmp_path, capsys) -> None:
+    slowed = [{"profile": "ext", "user": "B", "slowest_window_mps": 0.4, "zero_slowest_window_mps": 1.3,
+               "ratio": 0.31}]
+    files = [str(write(tmp_path / "a.json", 0, SEED0, slowed=[])),
+             str(write(tmp_path / "b.json", 1, SEED1, slowed=slowed))]
+    assert sweep_seeds.main(files) == 0
+    out = capsys.readouterr().out
+    assert "seed 0: closest to universal mid, largest shortfall 3.00 pp; slowed runs: none" in out
+    assert "slowed runs: B ext 0.40 of 1.30 m/s (+7.0 %)" in out
+    assert "pooled cells holding a slowed run (validate_sim.SLOWED_RUN_FRACTION): B ext" in out
+    files[0] = str(write(tmp_path / "c.json", 0, SEED0))  # written before slowed runs were recorded
+    assert sweep_seeds.main(files) == 0
+    assert "pooled cells holding a slowed run: not known" in capsys.readouterr().out
