@@ -2,6 +2,8 @@
 ``olive_bench.sim.human``)."""
 
 import copy
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +14,7 @@ from olive_bench.sim.human import (
     EARLY_STRIKE_LOAD_FRACTION,
     MAX_REANCHOR_M,
     MAX_STEP_TIME_CHANGE_S,
+    MAX_STEP_TIME_RECOVERY_S,
     MIN_STEP_TIME_FRACTION,
 )
 from olive_bench.sim.model import GRAVITY_MPS2
@@ -67,19 +70,22 @@ def test_light_or_late_touches_leave_the_planned_strike() -> None:
 
 def test_after_a_step_cut_short_the_next_is_a_quick_recovery_step() -> None:
     """The step-time limit follows the actual steps: after an early strike the next step is at most
-    MAX_STEP_TIME_CHANGE_S longer than the one cut short, and the steps after it lengthen gradually
-    back to the user's own."""
+    MAX_STEP_TIME_CHANGE_S longer than the one cut short; the steps after that one ended on plan, so they
+    lengthen by up to MAX_STEP_TIME_RECOVERY_S a step, back to the user's own."""
     planner, clock, ankles = planner_with_left_swing_at(0.82)
     weight = planner.total_mass_kg * GRAVITY_MPS2
     planner.targets(clock, CONTROL_PERIOD_S, CONTROL_PERIOD_S, ankles, (0.5 * weight, 0.5 * weight))
     assert planner.early_strikes == 1
     k = planner._leg_index(clock + CONTROL_PERIOD_S, 0)
+    assert planner.footfalls[k].early and not any(f.early for f in planner.footfalls[k + 1:])
     own = planner._step_duration(0, 0)
     dts = [b.t - a.t for a, b in zip(planner.footfalls[k - 1:-1], planner.footfalls[k:])]
     assert dts[0] < own - 0.1  # the step cut short
     assert dts[1] == pytest.approx(dts[0] + MAX_STEP_TIME_CHANGE_S)  # a quick recovery step
+    assert dts[2] == pytest.approx(min(dts[1] + MAX_STEP_TIME_RECOVERY_S, own))  # then back faster
     for a, b in zip(dts[1:-1], dts[2:]):
-        assert a - 1e-9 <= b <= min(a + MAX_STEP_TIME_CHANGE_S, own) + 1e-9
+        assert a - 1e-9 <= b <= min(a + MAX_STEP_TIME_RECOVERY_S, own) + 1e-9
+    assert dts[-1] == pytest.approx(own)
 
 
 def test_steps_cut_short_again_and_again_do_not_ratchet_below_the_floor() -> None:
@@ -89,11 +95,39 @@ def test_steps_cut_short_again_and_again_do_not_ratchet_below_the_floor() -> Non
     planner, clock, _ = planner_with_left_swing_at(0.5)
     k = planner._leg_index(clock, 0)
     own = planner._step_duration(0, 0)
-    planner.footfalls[k + 1].t = planner.footfalls[k].t + 0.1  # a step cut very short
+    planner.footfalls[k + 1].t = planner.footfalls[k].t + 0.1  # a step cut very short by an early strike
+    planner.footfalls[k + 1].early = True
     del planner.footfalls[k + 2:]
     for _ in range(4):
         planner._plan_next()
     dts = [b.t - a.t for a, b in zip(planner.footfalls[k + 1:-1], planner.footfalls[k + 2:])]
     assert 0.1 + MAX_STEP_TIME_CHANGE_S < MIN_STEP_TIME_FRACTION * own  # so the floor binds
     assert dts[0] == pytest.approx(MIN_STEP_TIME_FRACTION * own)
-    assert dts[1:] == pytest.approx([MIN_STEP_TIME_FRACTION * own + MAX_STEP_TIME_CHANGE_S * (i + 1) for i in range(3)])
+    # the floor's step ended on plan, so the steps after it lengthen at the faster rate
+    assert dts[1:] == pytest.approx([min(MIN_STEP_TIME_FRACTION * own + MAX_STEP_TIME_RECOVERY_S * (i + 1), own)
+                                     for i in range(3)])
+
+
+def test_an_extension_pulse_does_not_trap_the_walker_in_quick_short_steps() -> None:
+    """P6 under the sweep's E2 profile (extension at 0.75 of the limit, 90-10-40 % of the cycle), the
+    session of seed 3's sweep run: with step time lengthening back by only MAX_STEP_TIME_CHANGE_S a step,
+    it shuffled at 0.21-0.39 m/s from 5 to 20 s (steps of 5-26 cm every 0.2-0.45 s, one in three cut short)
+    and recovered only after 80 s. It now keeps its own pace; it prefers about 1.38 m/s at zero torque."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import validate_sim
+
+    grid = {p["name"]: p for p in validate_sim.sweep_grid("limit")}
+    spec = {"kind": "timing", **grid["E2 -0.75 90-10-40"]}
+    sim = ExoSimulator("P6", "flat")
+    ctrl = validate_sim.make_controller(spec, float(sim.user.mass_kg), float(sim.device.torque_limit_nm))
+    ctrl.reset(0)
+    out = sim.reset(np.random.default_rng([validate_sim.task_seed(3, "sweep/flat/P6"), 0]))
+    x, early = {}, {}
+    for k in range(1, 2001):
+        out = sim.step(ctrl(out))
+        assert not out.fall
+        if k in (500, 2000):
+            x[k], early[k] = float(out.com[0]), sim.planner.early_strikes
+    speed = (x[2000] - x[500]) / 15.0
+    assert speed > 1.2, speed
+    assert early[2000] - early[500] <= 3  # the shuffle cut 16 steps short in those 15 s

@@ -72,7 +72,19 @@ MAX_STEP_LENGTHENING_M = 0.12
 MAX_STEP_SHORTENING_M = 0.25
 MAX_STEP_TIME_CHANGE_S = 0.05
 """Largest change of step time from one step to the next (s), from the last step's actual time: after a
-step that an early strike cut short, the next one is quick too (a recovery step)."""
+step that an early strike cut short, the next one is quick too (a recovery step). Steps lengthen back
+faster after a step that ended on plan (``MAX_STEP_TIME_RECOVERY_S``)."""
+MAX_STEP_TIME_RECOVERY_S = 0.15
+"""Largest lengthening of step time (s) after a step that ended on plan; after a step cut short by an
+early strike it is ``MAX_STEP_TIME_CHANGE_S``. So one quick recovery step follows a stumble, and then the
+user returns to their own cadence within two or three steps instead of 0.05 s per step. With the slow
+return every early strike cut the recovering steps short again (a strike at 0.8-0.9 of a step shortens it
+by about as much as 0.05 s at 0.3 s steps), and the walker could shuffle: P6 under the E2 extension pulse
+(seed 3 of the personalisation sweep) took steps of 5-26 cm every 0.2-0.45 s, at 0.21-0.73 m/s and 5-11
+W/kg net, for 80 s before it recovered. With 0.15 it walks at 1.37-1.39 m/s from the start. Under
+adversarial torque the slowest 30 s window rose from 0.50 to 1.35 m/s (P6, flat), from 0.95 to 1.12 (P3,
+flat) and from 0.36 to 0.69 (P1, course) (``benchmarks/robustness_cells.py``). A modelling bound, not a
+measured human one."""
 MIN_STEP_TIME_FRACTION = 0.5
 """No planned step is quicker than this fraction of the user's own step time for its gait mode. Without
 the floor, steps that each end early ratchet down: under adversarial torque on the course P1's early
@@ -164,6 +176,8 @@ class Footfall:
     pitch: float
     side: int
     mode: int
+    early: bool = False
+    """The step that ends at this footfall was cut short by the foot's early landing (``_strike_early``)."""
 
 
 @dataclasses.dataclass
@@ -367,10 +381,12 @@ class GaitPlanner:
             mode = GAIT_MODES.index(label)
         else:
             mode = GAIT_MODES.index("level")
-        # step time, too, changes gradually, but never below MIN_STEP_TIME_FRACTION of the user's own
+        # step time, too, changes gradually (slowly after a step cut short), but never below
+        # MIN_STEP_TIME_FRACTION of the user's own
         own = self._step_duration(mode, side)
         last_dt = prev.t - self.footfalls[-2].t
-        dt = min(max(own, last_dt - MAX_STEP_TIME_CHANGE_S), last_dt + MAX_STEP_TIME_CHANGE_S)
+        lengthen = MAX_STEP_TIME_CHANGE_S if prev.early else MAX_STEP_TIME_RECOVERY_S
+        dt = min(max(own, last_dt - MAX_STEP_TIME_CHANGE_S), last_dt + lengthen)
         self.footfalls.append(Footfall(prev.t + max(dt, MIN_STEP_TIME_FRACTION * own), best, z, pitch, side, mode))
 
     def reset(self, x0: float, rng: np.random.Generator | None = None) -> GaitTargets:
@@ -618,6 +634,7 @@ class GaitPlanner:
                 continue
             before = self._pelvis_x(tt)
             nxt.t = tt
+            nxt.early = True
             del self.footfalls[j + 1:]
             self._ensure(tt)
             self._x_offset += before - self._pelvis_x(tt)  # no jump in the pelvis reference
