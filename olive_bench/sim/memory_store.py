@@ -80,9 +80,7 @@ def _regenerate(pair: tuple[str, str]) -> str:
     user, terrain = load_user(pair[0]), load_terrain(pair[1])
     device = load_device()
     mem = practise_memory(user, device, terrain)
-    save(user, device, terrain, {"base": mem.base, "push": mem.push, "lift": mem.lift,
-                                 "warmup_falls": np.array(mem.warmup_falls),
-                                 "reference_activation": np.array(mem.reference_activation)})
+    save(user, device, terrain, {k: np.asarray(getattr(mem, k)) for k in (*FIELDS, *SCALARS)})
     return f"{pair[0]:12s} {pair[1]:8s} falls while practising: {mem.warmup_falls}"
 
 
