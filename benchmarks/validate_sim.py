@@ -68,6 +68,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse
+import ast
 import dataclasses
 import hashlib
 import json
@@ -895,6 +896,9 @@ class TaskCheckpoint:
     continues from them. The simulation is deterministic, so a stored result is the one a new run
     would compute: a line is reused only when its code fingerprint (``code_fingerprint``) and its
     task's parameters (``task_digest``) equal the current ones, and only if the task succeeded.
+    Lines of other code, other sections or other seeds are kept in the file (never reused by this
+    code): a run never deletes another run's finished results. Only lines cut short by a crash are
+    dropped.
     """
 
     def __init__(self, path: Path, fingerprint: str) -> None:
@@ -902,24 +906,33 @@ class TaskCheckpoint:
         self.fingerprint = fingerprint
         self._file: Any = None
 
-    def load(self) -> dict[str, tuple[str, dict[str, Any]]]:
-        """``{task digest: (key, result)}`` of the reusable lines; unreadable lines (a write cut short
-        by a crash) and lines of other code are skipped."""
-        found: dict[str, tuple[str, dict[str, Any]]] = {}
+    def records(self) -> list[dict[str, Any]]:
+        """Every readable line of the file, of any code (a write cut short by a crash is skipped)."""
         if not self.path.is_file():
-            return found
+            return []
+        found = []
         for line in self.path.read_text().splitlines():
             try:
                 rec = json.loads(line)
-                if rec["fingerprint"] == self.fingerprint and rec["result"].get("ok"):
-                    found[rec["task"]] = (rec["key"], rec["result"])
-            except (ValueError, KeyError, TypeError, AttributeError):
+            except ValueError:
                 continue
+            if isinstance(rec, dict) and {"fingerprint", "key", "task", "result"} <= rec.keys():
+                found.append(rec)
         return found
 
-    def open(self, keep: dict[str, tuple[str, dict[str, Any]]]) -> None:
-        """Rewrite the file with only the ``keep`` records (``load``'s form; atomically), then append."""
-        write_text_atomically(self.path, "".join(self._line(k, d, r) for d, (k, r) in keep.items()))
+    def load(self) -> dict[str, tuple[str, dict[str, Any]]]:
+        """``{task digest: (key, result)}`` of the reusable lines: successful tasks of this code."""
+        found: dict[str, tuple[str, dict[str, Any]]] = {}
+        for rec in self.records():
+            result = rec["result"]
+            if rec["fingerprint"] == self.fingerprint and isinstance(result, dict) and result.get("ok"):
+                found[rec["task"]] = (rec["key"], result)
+        return found
+
+    def open(self) -> None:
+        """Rewrite the file with its readable lines (atomically, so a torn last line goes), then append."""
+        lines = "".join(json.dumps(rec, allow_nan=False) + "\n" for rec in self.records())
+        write_text_atomically(self.path, lines)
         self._file = self.path.open("a")
 
     def add(self, task: dict[str, Any], result: dict[str, Any]) -> None:
@@ -1538,6 +1551,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                              f"run of the same code (kept in the --json file's name + {CHECKPOINT_SUFFIX!r})")
     parser.add_argument("--sections", default=",".join(SECTIONS),
                         help="comma-separated sections to run and check (default all: 1,2,3,4,5)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace a --json file that holds the figures of a run with other "
+                             f"{', '.join('--' + a.replace('_', '-') for a in RUN_ARGUMENTS)}")
     args = parser.parse_args(argv)
     chosen = [x.strip() for x in args.sections.split(",") if x.strip()]
     bad = [x for x in chosen if x not in SECTIONS]
@@ -1552,7 +1568,44 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                      f"holds two {FATIGUE_WINDOW_S:.0f} s windows; got {args.minutes}")
     if args.workers < 1:
         parser.error(f"--workers must be at least 1; got {args.workers}")
+    clash = json_target_clash(args)
+    if clash and not args.overwrite:
+        parser.error(f"--json {args.json} {clash}; choose another --json, or pass --overwrite to replace it")
     return args
+
+
+RUN_ARGUMENTS = ("sections", "seed", "quick", "minutes", "sweep_torque")
+"""The arguments that define what a run measures; a --json file of a run with others is not replaced
+unless --overwrite is given (its tasks stay in the checkpoint either way)."""
+
+
+def json_target_clash(args: argparse.Namespace) -> str | None:
+    """Why writing ``args.json`` would replace another run's figures, or None when it would not (no
+    file yet, or a file of a run with the same ``RUN_ARGUMENTS``: the same command run again)."""
+    if not args.json.exists():
+        return None
+    try:
+        stored = json.loads(args.json.read_text())["arguments"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return "exists and is not a figures file of this script"
+    if not isinstance(stored, dict):
+        return "exists and is not a figures file of this script"
+    def shown(value: Any) -> str:  # sections are stored as a tuple's repr
+        return ",".join(value) if isinstance(value, tuple) else str(value)
+
+    differ = [f"--{k.replace('_', '-')} {shown(_literal(stored.get(k, '(unset)')))} there, "
+              f"{shown(getattr(args, k))} here" for k in RUN_ARGUMENTS if stored.get(k) != str(getattr(args, k))]
+    if differ:
+        return "holds the figures of another run (" + "; ".join(differ) + ")"
+    return None
+
+
+def _literal(text: str) -> Any:
+    """A stored argument's value (``str`` of a tuple, number or bool) as the value, else the text."""
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -1579,7 +1632,7 @@ def main(argv: list[str] | None = None) -> int:
     if reused:
         print(f"reusing {len(reused)} finished tasks of an earlier run of the same code from "
               f"{checkpoint.path} (--fresh runs them again)", flush=True)
-    checkpoint.open(stored)  # every line of this code, also those of other --sections or --seed
+    checkpoint.open()  # keeps every line: of this code, of other --sections or --seed, of other code
     # SIGTERM (kill, a batch system's stop) ends the run like Ctrl-C: the workers are stopped with it
     # instead of computing on as orphans
     previous_term = signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import validate_sim
@@ -23,7 +24,7 @@ def _task(key: str, seed: int = 0) -> dict:
 def test_only_successful_tasks_of_the_same_code_and_parameters_are_reused(tmp_path: Path) -> None:
     path = tmp_path / "v.json.tasks.jsonl"
     ckpt = validate_sim.TaskCheckpoint(path, "code-a")
-    ckpt.open({})
+    ckpt.open()
     ckpt.add(_task("gait/P2/flat"), {"ok": True, "speed_mps": 1.3, "wall_s": 2.0})
     ckpt.add(_task("gait/P2/slope"), {"ok": False, "error": "boom", "wall_s": 1.0})
     ckpt.close()
@@ -40,6 +41,52 @@ def test_only_successful_tasks_of_the_same_code_and_parameters_are_reused(tmp_pa
     # the same key with other parameters (here the seed) is run again
     reused, to_run = validate_sim.reused_results([_task("gait/P2/flat", seed=7)], stored, seed=0)
     assert reused == {} and len(to_run) == 1
+
+
+def test_a_run_keeps_the_lines_of_other_code_and_drops_only_a_torn_line(tmp_path: Path) -> None:
+    path = tmp_path / "v.json.tasks.jsonl"
+    old = validate_sim.TaskCheckpoint(path, "code-old")
+    old.open()
+    old.add(_task("robust/P2/flat/zero"), {"ok": True, "falls": 0})
+    old.close()
+    with path.open("a") as f:
+        f.write('{"fingerprint": "code-old", "key": "robust/P2/sl')  # cut short by a crash
+    new = validate_sim.TaskCheckpoint(path, "code-new")
+    assert new.load() == {}  # nothing of the old code is reused ...
+    new.open()
+    new.add(_task("sweep/flat/P2/zero"), {"ok": True, "reduction": 0.0})
+    new.close()
+    keys = [(rec["fingerprint"], rec["key"]) for rec in _lines(path)]  # ... but nothing is deleted
+    assert keys == [("code-old", "robust/P2/flat/zero"), ("code-new", "sweep/flat/P2/zero")]
+    assert [k for k, _ in validate_sim.TaskCheckpoint(path, "code-old").load().values()] == ["robust/P2/flat/zero"]
+
+
+def test_a_run_with_other_sections_or_seed_does_not_replace_a_figures_file(tmp_path: Path) -> None:
+    out = tmp_path / "v.json"
+    first = validate_sim.parse_args(["--sections", "2", "--json", str(out)])
+    out.write_text(json.dumps({"arguments": {k: str(v) for k, v in vars(first).items()}}))
+    assert validate_sim.json_target_clash(validate_sim.parse_args(["--sections", "2", "--json", str(out)])) is None
+    with pytest.raises(SystemExit):
+        validate_sim.parse_args(["--sections", "4", "--seed", "2", "--json", str(out)])
+    clash = validate_sim.json_target_clash(validate_sim.parse_args(
+        ["--sections", "4", "--seed", "2", "--json", str(out), "--overwrite"]))
+    assert clash == "holds the figures of another run (--sections 2 there, 4 here; --seed 0 there, 2 here)"
+    other = tmp_path / "notes.json"
+    other.write_text("[1, 2]")
+    assert validate_sim.json_target_clash(validate_sim.parse_args(["--json", str(other), "--overwrite"])) == \
+        "exists and is not a figures file of this script"
+
+
+def test_the_clash_error_names_the_file_and_the_way_out(tmp_path: Path) -> None:
+    out = tmp_path / "v.json"
+    out.write_text(json.dumps({"arguments": {"sections": "('2',)", "seed": "0", "quick": "False",
+                                             "minutes": "10.0", "sweep_torque": "limit"}}))
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--sections", "4", "--json", str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert f"--json {out} holds the figures of another run (--sections 2 there, 4 here)" in proc.stderr
+    assert "pass --overwrite to replace it" in proc.stderr
+    assert json.loads(out.read_text())["arguments"]["sections"] == "('2',)"  # untouched
 
 
 def test_follow_ups_of_a_reused_flat_gait_are_planned(tmp_path: Path) -> None:
