@@ -1590,22 +1590,22 @@ def json_target_clash(args: argparse.Namespace) -> str | None:
         return "exists and is not a figures file of this script"
     if not isinstance(stored, dict):
         return "exists and is not a figures file of this script"
-    def shown(value: Any) -> str:  # sections are stored as a tuple's repr
-        return ",".join(value) if isinstance(value, tuple) else str(value)
-
-    differ = [f"--{k.replace('_', '-')} {shown(_literal(stored.get(k, '(unset)')))} there, "
-              f"{shown(getattr(args, k))} here" for k in RUN_ARGUMENTS if stored.get(k) != str(getattr(args, k))]
+    differ = [f"--{k.replace('_', '-')} {_shown(stored.get(k, '(unset)'))} there, "
+              f"{_shown(str(getattr(args, k)))} here"
+              for k in RUN_ARGUMENTS if stored.get(k) != str(getattr(args, k))]
     if differ:
         return "holds the figures of another run (" + "; ".join(differ) + ")"
     return None
 
 
-def _literal(text: str) -> Any:
-    """A stored argument's value (``str`` of a tuple, number or bool) as the value, else the text."""
+def _shown(stored: Any) -> str:
+    """An argument as the figures file stores it (``str`` of the value) in command-line form: a tuple
+    of sections as ``1,3``, anything else as it is."""
     try:
-        return ast.literal_eval(text)
-    except (ValueError, SyntaxError):
-        return text
+        value = ast.literal_eval(stored)
+    except (ValueError, SyntaxError, TypeError):
+        return str(stored)
+    return ",".join(map(str, value)) if isinstance(value, tuple) else str(stored)
 
 
 def main(argv: list[str] | None = None) -> int:

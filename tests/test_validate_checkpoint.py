@@ -58,14 +58,16 @@ def test_a_run_keeps_the_lines_of_other_code_and_drops_only_a_torn_line(tmp_path
     new.close()
     keys = [(rec["fingerprint"], rec["key"]) for rec in _lines(path)]  # ... but nothing is deleted
     assert keys == [("code-old", "robust/P2/flat/zero"), ("code-new", "sweep/flat/P2/zero")]
-    assert [k for k, _ in validate_sim.TaskCheckpoint(path, "code-old").load().values()] == ["robust/P2/flat/zero"]
+    reusable_by_old = validate_sim.TaskCheckpoint(path, "code-old").load().values()
+    assert [k for k, _ in reusable_by_old] == ["robust/P2/flat/zero"]
 
 
 def test_a_run_with_other_sections_or_seed_does_not_replace_a_figures_file(tmp_path: Path) -> None:
     out = tmp_path / "v.json"
     first = validate_sim.parse_args(["--sections", "2", "--json", str(out)])
     out.write_text(json.dumps({"arguments": {k: str(v) for k, v in vars(first).items()}}))
-    assert validate_sim.json_target_clash(validate_sim.parse_args(["--sections", "2", "--json", str(out)])) is None
+    same = validate_sim.parse_args(["--sections", "2", "--json", str(out)])
+    assert validate_sim.json_target_clash(same) is None  # the same command run again
     with pytest.raises(SystemExit):
         validate_sim.parse_args(["--sections", "4", "--seed", "2", "--json", str(out)])
     clash = validate_sim.json_target_clash(validate_sim.parse_args(
