@@ -1590,12 +1590,17 @@ def json_target_clash(args: argparse.Namespace) -> str | None:
         return "exists and is not a figures file of this script"
     if not isinstance(stored, dict):
         return "exists and is not a figures file of this script"
-    differ = [f"--{k.replace('_', '-')} {_shown(stored.get(k, '(unset)'))} there, "
-              f"{_shown(str(getattr(args, k)))} here"
-              for k in RUN_ARGUMENTS if stored.get(k) != str(getattr(args, k))]
+    here = stored_arguments(args)
+    differ = [f"--{k.replace('_', '-')} {_shown(stored.get(k, '(unset)'))} there, {_shown(here[k])} here"
+              for k in RUN_ARGUMENTS if stored.get(k) != here[k]]
     if differ:
         return "holds the figures of another run (" + "; ".join(differ) + ")"
     return None
+
+
+def stored_arguments(args: argparse.Namespace) -> dict[str, str]:
+    """The arguments as the figures file records them (``"arguments"``): each value as ``str``."""
+    return {k: str(v) for k, v in vars(args).items()}
 
 
 def _shown(stored: Any) -> str:
@@ -1690,7 +1695,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{sum(c.passed is None for c in checks)} ERROR; {len(errors)} task errors; wall time {wall:.0f} s"
           + (f" ({n_reused} of {len(results)} tasks reused from {checkpoint.path})" if n_reused else ""))
     payload = {
-        "command": command, "versions": vers, "arguments": {k: str(v) for k, v in vars(args).items()},
+        "command": command, "versions": vers, "arguments": stored_arguments(args),
         "wall_s": wall, "checks": [dataclasses.asdict(c) | {"status": c.status} for c in checks],
         "figures": figures, "task_errors": errors,
         "tasks": results,

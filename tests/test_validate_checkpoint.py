@@ -65,7 +65,7 @@ def test_a_run_keeps_the_lines_of_other_code_and_drops_only_a_torn_line(tmp_path
 def test_a_run_with_other_sections_or_seed_does_not_replace_a_figures_file(tmp_path: Path) -> None:
     out = tmp_path / "v.json"
     first = validate_sim.parse_args(["--sections", "2", "--json", str(out)])
-    out.write_text(json.dumps({"arguments": {k: str(v) for k, v in vars(first).items()}}))
+    out.write_text(json.dumps({"arguments": validate_sim.stored_arguments(first)}))
     same = validate_sim.parse_args(["--sections", "2", "--json", str(out)])
     assert validate_sim.json_target_clash(same) is None  # the same command run again
     with pytest.raises(SystemExit):
