@@ -84,7 +84,16 @@ by about as much as 0.05 s at 0.3 s steps), and the walker could shuffle: P6 und
 W/kg net, for 80 s before it recovered. With 0.15 it walks at 1.37-1.39 m/s from the start. Under
 adversarial torque the slowest 30 s window rose from 0.50 to 1.35 m/s (P6, flat), from 0.95 to 1.12 (P3,
 flat) and from 0.36 to 0.69 (P1, course) (``benchmarks/robustness_cells.py``). A modelling bound, not a
-measured human one."""
+measured human one.
+
+Only within one gait mode: where the mode changes (onto or off stairs or a slope) step time still
+lengthens by at most ``MAX_STEP_TIME_CHANGE_S`` a step, so a walker entering stairs, whose own stair
+steps are slower, slows over a few steps rather than in one. With the quick return there too, P6 slowed
+to 0.28-0.36 m/s in the slowest 10 s on stairs and HeavyTall to 0.09 m/s on the course (zero torque,
+seeds 0-2, ``benchmarks/guide_catch.py``); with it only within a mode, 0.53 m/s for P6 and 0.46 for
+HeavyTall. Over all 81 runs of stairs, course and slope the slowest windows rose from 0.28 to 0.33 m/s
+(stairs) and 0.09 to 0.44 m/s (course); one run got slower by more than 0.05 m/s on stairs (HeavyTall,
+seed 1: 0.51 to 0.33) and one on the course (Older, seed 0: 0.53 to 0.47)."""
 MIN_STEP_TIME_FRACTION = 0.5
 """No planned step is quicker than this fraction of the user's own step time for its gait mode. Without
 the floor, steps that each end early ratchet down: under adversarial torque on the course P1's early
@@ -385,7 +394,8 @@ class GaitPlanner:
         # MIN_STEP_TIME_FRACTION of the user's own
         own = self._step_duration(mode, side)
         last_dt = prev.t - self.footfalls[-2].t
-        lengthen = MAX_STEP_TIME_CHANGE_S if prev.early else MAX_STEP_TIME_RECOVERY_S
+        quick_return = mode == prev.mode and not prev.early
+        lengthen = MAX_STEP_TIME_RECOVERY_S if quick_return else MAX_STEP_TIME_CHANGE_S
         dt = min(max(own, last_dt - MAX_STEP_TIME_CHANGE_S), last_dt + lengthen)
         self.footfalls.append(Footfall(prev.t + max(dt, MIN_STEP_TIME_FRACTION * own), best, z, pitch, side, mode))
 
