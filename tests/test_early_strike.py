@@ -108,6 +108,36 @@ def test_steps_cut_short_again_and_again_do_not_ratchet_below_the_floor() -> Non
                                      for i in range(3)])
 
 
+def test_where_the_gait_mode_changes_step_time_lengthens_only_slowly() -> None:
+    """The quick return to the user's cadence (MAX_STEP_TIME_RECOVERY_S) holds only within one gait mode.
+    Onto stairs, whose own steps are slower, step time lengthens by MAX_STEP_TIME_CHANGE_S at the first
+    stair step, then quickly within the flight; with the quick return at every step P6 entered stairs at
+    0.28-0.36 m/s over its slowest 10 s (``benchmarks/guide_catch.py``)."""
+    sim = ExoSimulator("P1", "stairs")
+    sim.reset(np.random.default_rng(0))
+    planner = sim.planner
+    start = len(planner.footfalls) - 2
+    for _ in range(80):  # about two laps of the stairs terrain, planned ahead without walking them
+        planner._plan_next()
+    steps = planner.footfalls[start:]
+    entries = 0
+    for a, b, c in zip(steps, steps[1:], steps[2:]):
+        last, dt = b.t - a.t, c.t - b.t
+        assert not b.early
+        limit = MAX_STEP_TIME_RECOVERY_S if c.mode == b.mode else MAX_STEP_TIME_CHANGE_S
+        assert dt <= last + limit + 1e-9
+        own = planner._step_duration(c.mode, c.side)
+        if c.mode != b.mode and own > last + MAX_STEP_TIME_CHANGE_S:  # onto the slower stair steps
+            entries += 1
+            assert dt == pytest.approx(last + MAX_STEP_TIME_CHANGE_S)
+    assert entries >= 2  # the flight up and the flight down, each lap
+    modes = [f.mode for f in steps]
+    first_stair = next(i for i in range(1, len(steps)) if modes[i] != modes[i - 1])
+    a, b, c = steps[first_stair - 1], steps[first_stair], steps[first_stair + 1]
+    assert c.mode == b.mode  # the second stair step: back to the faster rate
+    assert c.t - b.t == pytest.approx(min(b.t - a.t + MAX_STEP_TIME_RECOVERY_S, planner._step_duration(c.mode, c.side)))
+
+
 def test_an_extension_pulse_does_not_trap_the_walker_in_quick_short_steps() -> None:
     """P6 under the sweep's E2 profile (extension at 0.75 of the limit, 90-10-40 % of the cycle), the
     session of seed 3's sweep run: with step time lengthening back by only MAX_STEP_TIME_CHANGE_S a step,
