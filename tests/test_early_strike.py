@@ -117,7 +117,7 @@ def test_where_the_gait_mode_changes_step_time_lengthens_only_slowly() -> None:
     sim.reset(np.random.default_rng(0))
     planner = sim.planner
     start = len(planner.footfalls) - 2
-    for _ in range(80):  # about two laps of the stairs terrain, planned ahead without walking them
+    for _ in range(80):  # about three laps of the stairs terrain (29 m), planned ahead without walking them
         planner._plan_next()
     steps = planner.footfalls[start:]
     entries = 0
@@ -130,12 +130,13 @@ def test_where_the_gait_mode_changes_step_time_lengthens_only_slowly() -> None:
         if c.mode != b.mode and own > last + MAX_STEP_TIME_CHANGE_S:  # onto the slower stair steps
             entries += 1
             assert dt == pytest.approx(last + MAX_STEP_TIME_CHANGE_S)
-    assert entries >= 2  # the flight up and the flight down, each lap
+    assert entries >= 3  # a flight up or down in each lap at least
     modes = [f.mode for f in steps]
     first_stair = next(i for i in range(1, len(steps)) if modes[i] != modes[i - 1])
     a, b, c = steps[first_stair - 1], steps[first_stair], steps[first_stair + 1]
     assert c.mode == b.mode  # the second stair step: back to the faster rate
-    assert c.t - b.t == pytest.approx(min(b.t - a.t + MAX_STEP_TIME_RECOVERY_S, planner._step_duration(c.mode, c.side)))
+    own = planner._step_duration(c.mode, c.side)
+    assert c.t - b.t == pytest.approx(min(b.t - a.t + MAX_STEP_TIME_RECOVERY_S, own))
 
 
 def test_an_extension_pulse_does_not_trap_the_walker_in_quick_short_steps() -> None:
