@@ -32,7 +32,8 @@ def load_cells(path: Path) -> dict[Cell, dict]:
         cells = {(u, t, c): fig for u, terrains in table.items() for t, conds in terrains.items()
                  for c, fig in conds.items()}
         for fig in cells.values():
-            float(fig["slowest_window_mps"])
+            for key in ("falls", "nans", "warnings", "slowest_window_mps"):
+                float(fig[key])
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
         raise SystemExit(f"{path}: not a validate_sim.py --json file with section 2's figures ({exc!r})")
     if not cells:
