@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from olive_bench.sim.kernels import kernels
 from olive_bench.sim.progress import StallMonitor
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator, StepOutput
 from olive_bench.sim.terrain import INTENTS
@@ -52,6 +53,14 @@ _SMOOTHING_GAIN = 1.0 - math.exp(-CONTROL_PERIOD_S / SMOOTHING_S)
 HIP_RANGE_MEMORY_S = 1.5
 """Time constant over which the running hip range forgets old extremes (s)."""
 _RANGE_DECAY = 1.0 - math.exp(-CONTROL_PERIOD_S / HIP_RANGE_MEMORY_S)
+
+
+def _imu_statistics(imu: np.ndarray) -> tuple[float, float]:
+    """The mean forward acceleration (m/s^2) and the accelerometer-magnitude variance ((m/s^2)^2) of the
+    samples ``imu`` (n, 12): the compiled kernel where built, else the two NumPy references below."""
+    if kernels is not None:
+        return kernels.imu_statistics(imu)
+    return _forward_acceleration(imu), _acceleration_variance(imu)
 
 
 def _forward_acceleration(imu: np.ndarray) -> float:
@@ -254,7 +263,7 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         self._emg_bar = float(out.emg.mean())
         self._imu_var = 0.0
         self._emg_asym = 0.0
-        self._fwd_mean = _forward_acceleration(out.imu)
+        self._fwd_mean = _imu_statistics(out.imu)[0]
         self._sway = 0.0
         self._hip_hi = out.hip_angle.tolist()
         self._hip_lo = out.hip_angle.tolist()
@@ -268,11 +277,11 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         self._emg_bar += k * ((left + right) / 8.0 - self._emg_bar)
         emg_term = 0.5 + 0.5 * math.tanh((emg_prev - self._emg_bar) / EMG_DELTA_SCALE)
         # effort proxy: IMU variance and contralateral load (EMG) asymmetry
-        self._imu_var += k * (_acceleration_variance(out.imu) - self._imu_var)
+        fwd, acc_var = _imu_statistics(out.imu)
+        self._imu_var += k * (acc_var - self._imu_var)
         self._emg_asym += k * (abs(left - right) / max(left + right, 1e-6) - self._emg_asym)
         effort = min(1.0, 0.5 * min(self._imu_var / IMU_VARIANCE_REF, 1.0) + 0.5 * self._emg_asym)
         # stability: CoM sway proxy and bilateral step asymmetry from the hip encoders
-        fwd = _forward_acceleration(out.imu)
         self._fwd_mean += k * (fwd - self._fwd_mean)
         self._sway += k * ((fwd - self._fwd_mean) ** 2 - self._sway)
         sway = min(1.0, math.sqrt(self._sway) / SWAY_REF)

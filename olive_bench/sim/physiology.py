@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from olive_bench.sim.kernels import kernels
+
 BASAL_W_PER_KG = 1.2
 """Resting metabolic rate (W/kg), Bhargava 2004."""
 HEAT_W_PER_KG_MUSCLE = 180.0
@@ -54,6 +56,8 @@ negative work that real muscles partly store elastically). The scale brings unas
 walking of the reference user P1 at 1.25 m/s to about 3.5 W/kg gross (DOMAIN.md section 5;
 measured 3.2-4.0 W/kg in the literature). It scales every muscle term alike, so relative effort
 changes are those of the model. Measured by benchmarks/validate_sim.py."""
+ACTIVATION_CAP = 1.5
+"""Upper bound of a joint's activation (agonist plus co-contraction) relative to its capacity."""
 ACTIVATION_EXPONENT = 3.0
 """Heat grows faster than linearly with activation (recruitment of costlier fast fibres); optimal-control
 gait models use exponents of 2 to 3 (unverified)."""
@@ -108,6 +112,22 @@ class EffortModel:
             co-contraction activation (2, 3).
         """
         n = tau.shape[0]
+        if kernels is not None:
+            mean_net, mean_cc = np.empty((2, 3)), np.empty((2, 3))
+            heat_dot, positive, negative, side_a0, side_a1 = kernels.effort(
+                tau, tau_servo, omega, self.capacity_flexing, self.capacity_extending, self.fatigue,
+                self.muscle_kg, _INV_ETA_POSITIVE, FATIGUE_CAPACITY_SHARE, COCONTRACTION_GAIN, ACTIVATION_CAP,
+                mean_net, mean_cc)
+            rate = BASAL_W_PER_KG + METABOLIC_SCALE * (HEAT_W_PER_KG_MUSCLE * heat_dot + positive
+                                                       - negative / ETA_NEGATIVE) / (n * self.mass_kg)
+            self._update_fatigue(side_a0, side_a1, dt)
+            return rate, mean_net, mean_cc
+        return self._step_reference(tau, tau_servo, omega, dt)
+
+    def _step_reference(self, tau: np.ndarray, tau_servo: np.ndarray, omega: np.ndarray, dt: float
+                        ) -> tuple[float, np.ndarray, np.ndarray]:
+        """``step`` in NumPy: the reference that the compiled kernel reproduces."""
+        n = tau.shape[0]
         add = np.add.reduce  # the reductions of ndarray.sum / .mean without their Python wrappers
         fat0, fat1 = self.fatigue.tolist()
         # (2, 3) inverse capacities (1/Nm) for flexing and extending torques, lowered by fatigue, in
@@ -119,7 +139,7 @@ class EffortModel:
         # co-contraction recruits both muscle groups of a joint: the mean of their inverse capacities
         a = np.abs(tau_servo) * (COCONTRACTION_GAIN * 0.5 * (inv_flex + inv_ext))
         a += a_net
-        np.minimum(a, 1.5, out=a)
+        np.minimum(a, ACTIVATION_CAP, out=a)
         cubes = add((a * a * a).reshape(-1, 3), axis=0)  # a ** ACTIVATION_EXPONENT, summed over steps, sides
         heat = HEAT_W_PER_KG_MUSCLE * float(cubes @ self.muscle_kg)
         power = (tau * omega).reshape(-1, 3)
@@ -129,12 +149,17 @@ class EffortModel:
         mean_a = add(a, axis=0) / n  # (2, 3)
         mean_net = add(a_net, axis=0) / n
         side_a0, side_a1 = (add(mean_a, axis=1) / 3).tolist()  # mean over joints, per side
+        self._update_fatigue(side_a0, side_a1, dt)
+        return rate, mean_net, mean_a - mean_net
+
+    def _update_fatigue(self, side_a0: float, side_a1: float, dt: float) -> None:
+        """Record the period's mean activation and advance fatigue, from each side's mean activation."""
         self.mean_activation = 0.5 * (side_a0 + side_a1)
         ref = self.reference_activation
         if ref is not None:
+            fat0, fat1 = self.fatigue.tolist()
             self.fatigue[0] = self._next_fatigue(fat0, side_a0 / ref, dt)
             self.fatigue[1] = self._next_fatigue(fat1, side_a1 / ref, dt)
-        return rate, mean_net, mean_a - mean_net
 
     def _next_fatigue(self, fatigue: float, load: float, dt: float) -> float:
         """One side's fatigue after ``dt`` (s) at relative activation ``load``, kept on [0, 0.6]."""

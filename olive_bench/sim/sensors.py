@@ -19,6 +19,8 @@ import math
 
 import numpy as np
 
+from olive_bench.sim.kernels import kernels
+
 EMG_CHANNELS = ("gluteus_maximus", "rectus_femoris", "biceps_femoris", "vastus_lateralis")
 EMG_DELAY_STEPS = 2
 """Electromechanical delay in control periods (20 ms)."""
@@ -62,8 +64,9 @@ def _quantise(x: float, step: float) -> float:
 class EmgSynthesizer:
     """Eight-channel surface EMG envelope from joint-level activations.
 
-    The per-channel state is kept in Python lists of floats: with eight channels, scalar arithmetic is
-    cheaper than NumPy calls on (8,) arrays, and gives the same values (only the exponential is taken
+    The per-channel state is kept in (8,) arrays that the compiled kernel (``_kernels.emg_step``) updates
+    in place. The reference ``_step_reference`` does the same arithmetic in Python floats (with eight
+    channels scalar arithmetic is cheaper than NumPy calls on (8,) arrays; only the exponential is taken
     from NumPy, whose vectorised ``exp`` may differ from ``math.exp`` in the last bit).
     """
 
@@ -71,28 +74,38 @@ class EmgSynthesizer:
         self.noise_scale = noise_scale
         self.gain_sd = gain_sd
         self.drift_per_min = drift_per_min
-        self.activation = [0.0] * 8
+        self.activation = np.zeros(8)
         """(8,) muscle activations (fraction of MVC)."""
-        self._delay: list[list[float]] = [[0.0] * 8 for _ in range(EMG_DELAY_STEPS)]
+        self._delay = np.zeros((EMG_DELAY_STEPS, 8))
         """Excitations (8,) of the last EMG_DELAY_STEPS periods, oldest first."""
-        self.gain = [1.0] * 8
+        self.gain = np.ones(8)
         """(8,) electrode gains of the session."""
-        self.drift = [0.0] * 8
+        self.drift = np.zeros(8)
         """(8,) relative amplitude drift."""
-        self._noise = [0.0] * 8
+        self._noise = np.zeros(8)
+        self._constants_cache: tuple[float, np.ndarray] | None = None
 
     def reset(self, rng: np.random.Generator) -> None:
         """New session: fresh electrode placement (gain) and no drift."""
-        self.gain = np.exp(rng.normal(0.0, self.gain_sd, 8)).tolist()
-        self.drift = [0.0] * 8
-        self.activation = [0.0] * 8
-        self._delay = [[0.0] * 8 for _ in range(EMG_DELAY_STEPS)]
-        self._noise = [0.0] * 8
+        self.gain = np.exp(rng.normal(0.0, self.gain_sd, 8))
+        self.drift = np.zeros(8)
+        self.activation = np.zeros(8)
+        self._delay = np.zeros((EMG_DELAY_STEPS, 8))
+        self._noise = np.zeros(8)
 
     @staticmethod
-    def excitation(a_net: np.ndarray, a_cc: np.ndarray, tau_mean: np.ndarray) -> list[float]:
+    def excitation(a_net: np.ndarray, a_cc: np.ndarray, tau_mean: np.ndarray) -> np.ndarray:
         """(8,) muscle excitations from joint activations (2, 3) and the user's mean torque (2, 3), whose
         sign says which muscle group (flexors or extensors) is the agonist."""
+        if kernels is not None:
+            out = np.empty(8)
+            kernels.emg_excitation(a_net, a_cc, tau_mean, _MIX_AGONIST_T, _MIX_COCONTRACTION_T, out)
+            return out
+        return np.array(EmgSynthesizer._excitation_reference(a_net, a_cc, tau_mean))
+
+    @staticmethod
+    def _excitation_reference(a_net: np.ndarray, a_cc: np.ndarray, tau_mean: np.ndarray) -> list[float]:
+        """``excitation`` in NumPy: the reference that the compiled kernel reproduces."""
         # [hip extension, hip flexion, knee extension, knee flexion] agonist activations, (2, 4): a column
         # is active (factor 1.0, else 0.0) when its joint's torque direction (flexing: positive) matches
         agonist = []
@@ -103,38 +116,66 @@ class EmgSynthesizer:
         u = np.array(agonist) @ _MIX_AGONIST_T + a_cc[:, :2] @ _MIX_COCONTRACTION_T  # (2, 4)
         return [min(max(x, 0.0), 1.0) for x in u.ravel().tolist()]
 
-    def step(self, excitation: list[float], fatigue: np.ndarray, dt: float, rng: np.random.Generator
+    def step(self, excitation: np.ndarray, fatigue: np.ndarray, dt: float, rng: np.random.Generator
              ) -> np.ndarray:
         """Advance one control period; returns the (8,) envelope in units of MVC.
 
-        ``excitation`` (8,) is kept for EMG_DELAY_STEPS periods: the caller must not modify it later.
+        ``excitation`` (8,) enters a delay line of EMG_DELAY_STEPS periods.
         """
-        delayed = self._delay.pop(0)
-        self._delay.append(excitation)
+        if kernels is None:
+            return self._step_reference(excitation, fatigue, dt, rng)
+        z = rng.standard_normal(24)  # drift, envelope noise, noise floor
+        out = np.empty(8)
+        kernels.emg_step(excitation, self._delay, self.activation, self.drift, self._noise, self.gain, fatigue, z,
+                         self._constants(dt), out)
+        return out
+
+    def _constants(self, dt: float) -> np.ndarray:
+        """The kernel's (10,) constants for a period of ``dt`` (s), in the order ``_kernels.emg_step`` reads."""
+        cached = self._constants_cache
+        if cached is not None and cached[0] == dt:
+            return cached[1]
+        k = 1.0 - math.exp(-dt * 2 * math.pi * 5.0)
+        values = np.array([dt, EMG_TAU_ACT_S, EMG_TAU_DEACT_S, self.drift_per_min * math.sqrt(dt / 60.0), k,
+                           math.sqrt(2.0 / k), EMG_ENVELOPE_NOISE * self.noise_scale,
+                           EMG_FLOOR_MVC * self.noise_scale, EMG_FATIGUE_GAIN, 0.0])
+        self._constants_cache = (dt, values)
+        return values
+
+    def _step_reference(self, excitation: np.ndarray, fatigue: np.ndarray, dt: float, rng: np.random.Generator
+                        ) -> np.ndarray:
+        """``step`` in Python floats: the reference that the compiled kernel reproduces."""
+        delayed = self._delay[0].tolist()
+        self._delay[:-1] = self._delay[1:]
+        self._delay[-1] = excitation
         # first-order activation dynamics, faster rising than falling, both slower at high activation
-        a = self.activation
+        a = self.activation.tolist()
         rates = []
         for d, ai in zip(delayed, a):
             scale = 0.5 + 1.5 * ai
             tau = EMG_TAU_ACT_S * scale if d > ai else EMG_TAU_DEACT_S / scale
             rates.append(-dt / tau)
         decay = np.exp(np.array(rates)).tolist()
-        a = self.activation = [ai + (d - ai) * (1.0 - e) for ai, d, e in zip(a, delayed, decay)]
+        a = [ai + (d - ai) * (1.0 - e) for ai, d, e in zip(a, delayed, decay)]
+        self.activation[:] = a
         z = rng.standard_normal(24).tolist()  # drift, envelope noise, noise floor
         # slow drift: a random walk of the relative amplitude
         drift_step = self.drift_per_min * math.sqrt(dt / 60.0)
-        drift = self.drift = [x + zi * drift_step for x, zi in zip(self.drift, z[:8])]
+        drift = [x + zi * drift_step for x, zi in zip(self.drift.tolist(), z[:8])]
+        self.drift[:] = drift
         # envelope noise: first-order band-limited (about 5 Hz) multiplicative noise
         k = 1.0 - math.exp(-dt * 2 * math.pi * 5.0)
         kick = math.sqrt(2.0 / k)
-        noise = self._noise = [x + k * (zi * kick - x) for x, zi in zip(self._noise, z[8:16])]
+        noise = [x + k * (zi * kick - x) for x, zi in zip(self._noise.tolist(), z[8:16])]
+        self._noise[:] = noise
         fat0, fat1 = fatigue.tolist()
         fat_gain = [1.0 + EMG_FATIGUE_GAIN * fat0] * 4 + [1.0 + EMG_FATIGUE_GAIN * fat1] * 4  # per channel
         noise_gain = EMG_ENVELOPE_NOISE * self.noise_scale
         floor = EMG_FLOOR_MVC * self.noise_scale
+        gain = self.gain.tolist()
         out = []
         for i in range(8):
-            amp = a[i] * self.gain[i] * (1.0 + drift[i]) * fat_gain[i]
+            amp = a[i] * gain[i] * (1.0 + drift[i]) * fat_gain[i]
             noisy = amp * (1.0 + noise_gain * noise[i])
             out.append(max(noisy, 0.0) + floor * abs(z[16 + i]))
         return np.array(out)
@@ -178,6 +219,17 @@ class DeviceSensors:
             the (2,) vibration RMS (N), and the (2,) magnitudes at this period's last sample (N), the
             ``prev_magnitude`` of the next period.
         """
+        if kernels is not None:
+            z = rng.standard_normal(2)
+            rms, last = np.empty(2), np.empty(2)
+            kernels.vibration(strut_force, prev_magnitude, z, VIBRATION_NOISE_N, rms, last)
+            return rms, last
+        return DeviceSensors._vibration_reference(strut_force, prev_magnitude, rng)
+
+    @staticmethod
+    def _vibration_reference(strut_force: np.ndarray, prev_magnitude: np.ndarray, rng: np.random.Generator
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """``vibration`` in NumPy: the reference that the compiled kernel reproduces."""
         mag = np.empty((strut_force.shape[0] + 1, 2))
         mag[0] = prev_magnitude
         mag[1:] = np.sqrt(np.einsum("nsk,nsk->ns", strut_force, strut_force))

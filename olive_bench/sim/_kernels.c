@@ -1,0 +1,456 @@
+/* Compiled per-control-period kernels of the simulated user's physiology and the device's sensors.
+ *
+ * Each kernel does the arithmetic of one NumPy reference in olive_bench/sim/physiology.py,
+ * olive_bench/sim/sensors.py or olive_bench/envs/hip_exo.py, in the same order of operations, so
+ * that on a machine whose NumPy sums as the comments say the two give the same bits (tests/
+ * test_kernels.py checks agreement to 1e-12 relative; benchmarks/kernel_exactness.py counts exact
+ * matches). Why: the per-period Python work on small arrays cost more than the physics
+ * (README, "Speed").
+ *
+ * Orders of operations reproduced (NumPy 2.x):
+ *   - a reduction over a leading axis adds the rows one after another, starting from the first row,
+ *     where that axis is not the contiguous one (else it is a reduction over contiguous elements);
+ *   - a reduction over contiguous elements uses NumPy's pairwise summation (eight partial sums for 8 to
+ *     128 elements), see pairwise_sum below;
+ *   - einsum("...k,...k->...") over k = 3 adds (p0 + p2) + p1 where k is contiguous, (p0 + p1) + p2 where
+ *     it is not;
+ *   - einsum("ns,ns->s") adds the products one after another, starting from 0;
+ *   - a dot product of three elements adds (p0 + p1) + p2;
+ *   - a small matrix product (OpenBLAS dgemm) accumulates fused multiply-adds, k ascending, from 0.
+ * The build passes -ffp-contract=off, so the compiler fuses no other multiply-add.
+ *
+ * Arrays come in through the buffer protocol (float64, any strides); outputs are written into
+ * arrays the caller allocates. Shapes are checked, and a wrong one raises ValueError naming it.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+/* ------------------------------------------------------------------ buffers */
+
+typedef struct {
+    Py_buffer view;
+    int held;
+} Arr;
+
+static void release(Arr *arrays, int count) {
+    for (int i = 0; i < count; i++) {
+        if (arrays[i].held) {
+            PyBuffer_Release(&arrays[i].view);
+            arrays[i].held = 0;
+        }
+    }
+}
+
+/* Take a float64 buffer of `ndim` dimensions; shape[i] < 0 accepts any length. */
+static int take(PyObject *obj, Arr *arr, int ndim, const Py_ssize_t *shape, int writable, const char *name) {
+    int flags = PyBUF_STRIDES | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, &arr->view, flags) != 0) {
+        PyErr_Format(PyExc_TypeError, "%s must be a%s float64 array", name, writable ? " writable" : "");
+        return -1;
+    }
+    arr->held = 1;
+    const char *f = arr->view.format;
+    if (f != NULL && (f[0] == '<' || f[0] == '=' || f[0] == '@')) {
+        f++;
+    }
+    if (f == NULL || strcmp(f, "d") != 0 || arr->view.itemsize != 8) {
+        PyErr_Format(PyExc_TypeError, "%s must be a float64 array (got format %s)", name,
+                     arr->view.format ? arr->view.format : "?");
+        return -1;
+    }
+    int shape_ok = arr->view.ndim == ndim;
+    for (int i = 0; shape_ok && i < ndim; i++) {
+        shape_ok = shape[i] < 0 || arr->view.shape[i] == shape[i];
+    }
+    if (!shape_ok) {
+        char want[96] = "(", got[96] = "(";
+        for (int i = 0; i < ndim; i++) {
+            char part[24];
+            if (shape[i] < 0) {
+                snprintf(part, sizeof part, "%sn", i ? ", " : "");
+            } else {
+                snprintf(part, sizeof part, "%s%zd", i ? ", " : "", shape[i]);
+            }
+            strncat(want, part, sizeof want - strlen(want) - 1);
+        }
+        for (int i = 0; i < arr->view.ndim; i++) {
+            char part[24];
+            snprintf(part, sizeof part, "%s%zd", i ? ", " : "", arr->view.shape[i]);
+            strncat(got, part, sizeof got - strlen(got) - 1);
+        }
+        PyErr_Format(PyExc_ValueError, "%s must have shape %s); got shape %s)", name, want, got);
+        return -1;
+    }
+    return 0;
+}
+
+#define PTR(a) ((char *)(a).view.buf)
+#define S(a, d) ((a).view.strides[d])
+#define AT1(a, i) (*(double *)(PTR(a) + (i) * S(a, 0)))
+#define AT2(a, i, j) (*(double *)(PTR(a) + (i) * S(a, 0) + (j) * S(a, 1)))
+#define AT3(a, i, j, k) (*(double *)(PTR(a) + (i) * S(a, 0) + (j) * S(a, 1) + (k) * S(a, 2)))
+
+static int check_nargs(Py_ssize_t nargs, Py_ssize_t want, const char *fn) {
+    if (nargs != want) {
+        PyErr_Format(PyExc_TypeError, "%s takes %zd arguments (%zd given)", fn, want, nargs);
+        return -1;
+    }
+    return 0;
+}
+
+/* NumPy's pairwise summation of n contiguous values (numpy/_core/src/umath/loops_utils.h.src). */
+static double pairwise_sum(const double *a, Py_ssize_t n) {
+    if (n < 8) {
+        double res = -0.0;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            res += a[i];
+        }
+        return res;
+    }
+    if (n <= 128) {
+        double r[8];
+        for (int j = 0; j < 8; j++) {
+            r[j] = a[j];
+        }
+        Py_ssize_t i;
+        for (i = 8; i < n - (n % 8); i += 8) {
+            for (int j = 0; j < 8; j++) {
+                r[j] += a[i + j];
+            }
+        }
+        double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; i++) {
+            res += a[i];
+        }
+        return res;
+    }
+    Py_ssize_t n2 = n / 2;
+    n2 -= n2 % 8;
+    return pairwise_sum(a, n2) + pairwise_sum(a + n2, n - n2);
+}
+
+/* ------------------------------------------------------------------ physiology */
+
+/* effort(tau, tau_servo, omega, capacity_flexing, capacity_extending, fatigue, muscle_kg,
+ *        inv_eta_positive, capacity_share, cocontraction_gain, max_activation, mean_net, mean_cc)
+ *   -> (cubes @ muscle_kg, positive power / eta+, summed negative power, side 0 mean, side 1 mean)
+ *
+ * tau, tau_servo, omega: (n, 2, 3) Nm, Nm, rad/s; capacities (2, 3) Nm; fatigue (2,); muscle_kg and
+ * inv_eta_positive (3,); mean_net and mean_cc (2, 3) outputs (mean agonist and co-contraction
+ * activation). The reference is EffortModel.step in physiology.py. */
+static PyObject *effort(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (check_nargs(nargs, 13, "effort") != 0) {
+        return NULL;
+    }
+    Arr a[10];
+    memset(a, 0, sizeof a);
+    const Py_ssize_t s_n23[3] = {-1, 2, 3}, s_23[2] = {2, 3}, s_2[1] = {2}, s_3[1] = {3};
+    double share = PyFloat_AsDouble(args[8]);
+    double gain = PyFloat_AsDouble(args[9]);
+    double cap = PyFloat_AsDouble(args[10]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    if (take(args[0], &a[0], 3, s_n23, 0, "tau") || take(args[1], &a[1], 3, s_n23, 0, "tau_servo")
+        || take(args[2], &a[2], 3, s_n23, 0, "omega") || take(args[3], &a[3], 2, s_23, 0, "capacity_flexing")
+        || take(args[4], &a[4], 2, s_23, 0, "capacity_extending") || take(args[5], &a[5], 1, s_2, 0, "fatigue")
+        || take(args[6], &a[6], 1, s_3, 0, "muscle_kg") || take(args[7], &a[7], 1, s_3, 0, "inv_eta_positive")
+        || take(args[11], &a[8], 2, s_23, 1, "mean_net") || take(args[12], &a[9], 2, s_23, 1, "mean_cc")) {
+        release(a, 10);
+        return NULL;
+    }
+    Py_ssize_t n = a[0].view.shape[0];
+    if (a[1].view.shape[0] != n || a[2].view.shape[0] != n || n < 1 || n > 64) {
+        release(a, 10);
+        PyErr_Format(PyExc_ValueError, "tau, tau_servo and omega must have the same 1 to 64 rows");
+        return NULL;
+    }
+    double inv_flex[2][3], inv_ext[2][3], cc[2][3];
+    for (int s = 0; s < 2; s++) {
+        double keep = 1.0 - share * AT1(a[5], s);
+        for (int j = 0; j < 3; j++) {
+            inv_flex[s][j] = 1.0 / (AT2(a[3], s, j) * keep);
+            inv_ext[s][j] = 1.0 / (AT2(a[4], s, j) * keep);
+            cc[s][j] = (gain * 0.5) * (inv_flex[s][j] + inv_ext[s][j]);
+        }
+    }
+    double cubes[3], pos[3], sum_a[2][3], sum_net[2][3];
+    double negative_terms[64 * 6];
+    for (Py_ssize_t i = 0; i < n; i++) {
+        for (int s = 0; s < 2; s++) {
+            for (int j = 0; j < 3; j++) {
+                double t = AT3(a[0], i, s, j), ts = AT3(a[1], i, s, j), w = AT3(a[2], i, s, j);
+                double net = fabs(t) * (t > 0.0 ? inv_flex[s][j] : inv_ext[s][j]);
+                double act = fabs(ts) * cc[s][j];
+                act += net;
+                if (act > cap) { /* np.minimum(a, cap): a NaN stays NaN */
+                    act = cap;
+                }
+                double cube = act * act * act;
+                double p = t * w;
+                /* np.maximum(p, 0.0) and np.minimum(p, 0.0), NaN propagating as in NumPy */
+                double p_pos = (p >= 0.0 || isnan(p)) ? p : 0.0;
+                double p_neg = (p <= 0.0 || isnan(p)) ? p : 0.0;
+                negative_terms[(i * 2 + s) * 3 + j] = p_neg;
+                if (i == 0 && s == 0) {
+                    cubes[j] = cube;
+                    pos[j] = p_pos;
+                } else {
+                    cubes[j] += cube;
+                    pos[j] += p_pos;
+                }
+                if (i == 0) {
+                    sum_a[s][j] = act;
+                    sum_net[s][j] = net;
+                } else {
+                    sum_a[s][j] += act;
+                    sum_net[s][j] += net;
+                }
+            }
+        }
+    }
+    double heat_dot = (cubes[0] * AT1(a[6], 0) + cubes[1] * AT1(a[6], 1)) + cubes[2] * AT1(a[6], 2);
+    double positive = (pos[0] * AT1(a[7], 0) + pos[1] * AT1(a[7], 1)) + pos[2] * AT1(a[7], 2);
+    double negative = pairwise_sum(negative_terms, n * 6);
+    double side[2];
+    for (int s = 0; s < 2; s++) {
+        double m[3];
+        for (int j = 0; j < 3; j++) {
+            m[j] = sum_a[s][j] / (double)n;
+            double net = sum_net[s][j] / (double)n;
+            AT2(a[8], s, j) = net;
+            AT2(a[9], s, j) = m[j] - net;
+        }
+        side[s] = ((m[0] + m[1]) + m[2]) / 3;
+    }
+    release(a, 10);
+    return Py_BuildValue("(ddddd)", heat_dot, positive, negative, side[0], side[1]);
+}
+
+/* ------------------------------------------------------------------ sensors */
+
+/* The first-order fused multiply-add chain of a small matrix product, k ascending, from 0. */
+static double fma_row(const double *x, const Arr *m, int j, int k_count) {
+    double acc = 0.0;
+    for (int k = 0; k < k_count; k++) {
+        acc = fma(x[k], AT2(*m, k, j), acc);
+    }
+    return acc;
+}
+
+/* emg_excitation(a_net, a_cc, tau_mean, mix_agonist_t, mix_cocontraction_t, out)
+ *
+ * a_net, a_cc, tau_mean: (2, 3) joint activations and mean torques (Nm); mix_agonist_t (4, 4) and
+ * mix_cocontraction_t (2, 4) the muscle mixes, transposed; out (8,) the excitations on [0, 1].
+ * The reference is EmgSynthesizer.excitation in sensors.py. */
+static PyObject *emg_excitation(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (check_nargs(nargs, 6, "emg_excitation") != 0) {
+        return NULL;
+    }
+    Arr a[6];
+    memset(a, 0, sizeof a);
+    const Py_ssize_t s_23[2] = {2, 3}, s_44[2] = {4, 4}, s_24[2] = {2, 4}, s_8[1] = {8};
+    if (take(args[0], &a[0], 2, s_23, 0, "a_net") || take(args[1], &a[1], 2, s_23, 0, "a_cc")
+        || take(args[2], &a[2], 2, s_23, 0, "tau_mean") || take(args[3], &a[3], 2, s_44, 0, "mix_agonist_t")
+        || take(args[4], &a[4], 2, s_24, 0, "mix_cocontraction_t") || take(args[5], &a[5], 1, s_8, 1, "out")) {
+        release(a, 6);
+        return NULL;
+    }
+    for (int s = 0; s < 2; s++) {
+        double a_hip = AT2(a[0], s, 0), a_knee = AT2(a[0], s, 1);
+        double hip_flexing = AT2(a[2], s, 0) > 0.0 ? 1.0 : 0.0;
+        double knee_flexing = AT2(a[2], s, 1) > 0.0 ? 1.0 : 0.0;
+        /* [hip extension, hip flexion, knee extension, knee flexion] agonist activations */
+        double agonist[4] = {a_hip * (1.0 - hip_flexing), a_hip * hip_flexing,
+                             a_knee * (1.0 - knee_flexing), a_knee * knee_flexing};
+        double cocontraction[2] = {AT2(a[1], s, 0), AT2(a[1], s, 1)};
+        for (int j = 0; j < 4; j++) {
+            double u = fma_row(agonist, &a[3], j, 4) + fma_row(cocontraction, &a[4], j, 2);
+            if (0.0 > u) { /* Python's min(max(u, 0.0), 1.0): a NaN stays NaN */
+                u = 0.0;
+            }
+            if (1.0 < u) {
+                u = 1.0;
+            }
+            AT1(a[5], s * 4 + j) = u;
+        }
+    }
+    release(a, 6);
+    Py_RETURN_NONE;
+}
+
+/* emg_step(excitation, delay, activation, drift, noise, gain, fatigue, z, constants, out)
+ *
+ * One control period of the EMG envelope. excitation (8,) enters the delay line delay (d, 8), whose
+ * oldest row drives the activation dynamics; activation, drift and noise (8,) are the state, updated
+ * in place; gain (8,) the electrode gains; fatigue (2,); z (24,) standard normal draws (drift,
+ * envelope noise, noise floor); constants (10,): dt (s), tau_act (s), tau_deact (s), drift step,
+ * noise filter gain k, noise kick, noise gain, floor (MVC), fatigue gain, and an unused 0. out (8,)
+ * the envelope (MVC). The reference is EmgSynthesizer.step in sensors.py. */
+static PyObject *emg_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (check_nargs(nargs, 10, "emg_step") != 0) {
+        return NULL;
+    }
+    Arr a[10];
+    memset(a, 0, sizeof a);
+    const Py_ssize_t s_8[1] = {8}, s_d8[2] = {-1, 8}, s_2[1] = {2}, s_24[1] = {24}, s_10[1] = {10};
+    if (take(args[0], &a[0], 1, s_8, 0, "excitation") || take(args[1], &a[1], 2, s_d8, 1, "delay")
+        || take(args[2], &a[2], 1, s_8, 1, "activation") || take(args[3], &a[3], 1, s_8, 1, "drift")
+        || take(args[4], &a[4], 1, s_8, 1, "noise") || take(args[5], &a[5], 1, s_8, 0, "gain")
+        || take(args[6], &a[6], 1, s_2, 0, "fatigue") || take(args[7], &a[7], 1, s_24, 0, "z")
+        || take(args[8], &a[8], 1, s_10, 0, "constants") || take(args[9], &a[9], 1, s_8, 1, "out")) {
+        release(a, 10);
+        return NULL;
+    }
+    Py_ssize_t depth = a[1].view.shape[0];
+    if (depth < 1) {
+        release(a, 10);
+        PyErr_SetString(PyExc_ValueError, "delay must have at least one row");
+        return NULL;
+    }
+    double dt = AT1(a[8], 0), tau_act = AT1(a[8], 1), tau_deact = AT1(a[8], 2), drift_step = AT1(a[8], 3);
+    double k = AT1(a[8], 4), kick = AT1(a[8], 5), noise_gain = AT1(a[8], 6), floor_mvc = AT1(a[8], 7);
+    double fatigue_gain = AT1(a[8], 8);
+    double fat_gain[2] = {1.0 + fatigue_gain * AT1(a[6], 0), 1.0 + fatigue_gain * AT1(a[6], 1)};
+    for (int i = 0; i < 8; i++) {
+        double delayed = AT2(a[1], 0, i);
+        for (Py_ssize_t r = 0; r + 1 < depth; r++) {
+            AT2(a[1], r, i) = AT2(a[1], r + 1, i);
+        }
+        AT2(a[1], depth - 1, i) = AT1(a[0], i);
+        /* first-order activation dynamics, faster rising than falling, both slower at high activation */
+        double ai = AT1(a[2], i);
+        double scale = 0.5 + 1.5 * ai;
+        double tau = delayed > ai ? tau_act * scale : tau_deact / scale;
+        double decay = exp(-dt / tau);
+        ai = ai + (delayed - ai) * (1.0 - decay);
+        AT1(a[2], i) = ai;
+        double drift = AT1(a[3], i) + AT1(a[7], i) * drift_step;
+        AT1(a[3], i) = drift;
+        double x = AT1(a[4], i);
+        double noise = x + k * (AT1(a[7], 8 + i) * kick - x);
+        AT1(a[4], i) = noise;
+        double amp = ai * AT1(a[5], i) * (1.0 + drift) * fat_gain[i / 4];
+        double noisy = amp * (1.0 + noise_gain * noise);
+        if (0.0 > noisy) { /* Python's max(noisy, 0.0) */
+            noisy = 0.0;
+        }
+        AT1(a[9], i) = noisy + floor_mvc * fabs(AT1(a[7], 16 + i));
+    }
+    release(a, 10);
+    Py_RETURN_NONE;
+}
+
+/* vibration(strut_force, prev_magnitude, z, noise_n, rms_out, magnitude_out)
+ *
+ * strut_force (n, 2, 3) N over one control period; prev_magnitude (2,) the magnitudes (N) at the last
+ * sample of the previous period; z (2,) standard normal draws; noise_n the noise scale (N). Writes
+ * the (2,) RMS of the first difference of the force magnitude plus noise (N), and the (2,)
+ * magnitudes at this period's last sample. The reference is DeviceSensors.vibration in sensors.py. */
+static PyObject *vibration(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (check_nargs(nargs, 6, "vibration") != 0) {
+        return NULL;
+    }
+    double noise_n = PyFloat_AsDouble(args[3]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    Arr a[5];
+    memset(a, 0, sizeof a);
+    const Py_ssize_t s_n23[3] = {-1, 2, 3}, s_2[1] = {2};
+    if (take(args[0], &a[0], 3, s_n23, 0, "strut_force") || take(args[1], &a[1], 1, s_2, 0, "prev_magnitude")
+        || take(args[2], &a[2], 1, s_2, 0, "z") || take(args[4], &a[3], 1, s_2, 1, "rms_out")
+        || take(args[5], &a[4], 1, s_2, 1, "magnitude_out")) {
+        release(a, 5);
+        return NULL;
+    }
+    Py_ssize_t n = a[0].view.shape[0];
+    for (int s = 0; s < 2; s++) {
+        double prev = AT1(a[1], s), sum_sq = 0.0;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double f0 = AT3(a[0], i, s, 0), f1 = AT3(a[0], i, s, 1), f2 = AT3(a[0], i, s, 2);
+            double mag = sqrt((f0 * f0 + f2 * f2) + f1 * f1);
+            double d = mag - prev;
+            sum_sq += d * d;
+            prev = mag;
+        }
+        AT1(a[3], s) = sqrt(sum_sq / (double)n) + fabs(AT1(a[2], s)) * noise_n;
+        AT1(a[4], s) = prev;
+    }
+    release(a, 5);
+    Py_RETURN_NONE;
+}
+
+/* imu_statistics(imu) -> (mean forward acceleration, accelerometer-magnitude variance)
+ *
+ * imu (n, 12) samples: left accelerometer xyz, left gyroscope xyz, right accelerometer, right gyroscope
+ * (m/s^2, rad/s). Returns the mean forward (x) acceleration of both thighs (m/s^2) and the variance
+ * over the samples of each thigh's accelerometer magnitude, averaged over both ((m/s^2)^2). The
+ * references are _forward_acceleration and _acceleration_variance in envs/hip_exo.py. */
+static PyObject *imu_statistics(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (check_nargs(nargs, 1, "imu_statistics") != 0) {
+        return NULL;
+    }
+    Arr a[1];
+    memset(a, 0, sizeof a);
+    const Py_ssize_t s_n12[2] = {-1, 12};
+    if (take(args[0], &a[0], 2, s_n12, 0, "imu")) {
+        release(a, 1);
+        return NULL;
+    }
+    Py_ssize_t n = a[0].view.shape[0];
+    if (n < 1 || n > 64) {
+        release(a, 1);
+        PyErr_SetString(PyExc_ValueError, "imu must have 1 to 64 rows");
+        return NULL;
+    }
+    /* the references index columns out of imu (imu[:, cols]), which NumPy returns in Fortran order: it
+     * then sums each column's samples pairwise, and both columns of the forward accelerations as one
+     * run, left then right */
+    double forward[128], mag[2][64], dev[64], mean[2], var[2];
+    for (int s = 0; s < 2; s++) {
+        int c = 6 * s;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double x = AT2(a[0], i, c), y = AT2(a[0], i, c + 1), z = AT2(a[0], i, c + 2);
+            forward[s * n + i] = x;
+            mag[s][i] = sqrt((x * x + y * y) + z * z);
+        }
+        mean[s] = pairwise_sum(mag[s], n) / (double)n;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double d = mag[s][i] - mean[s];
+            dev[i] = d * d;
+        }
+        var[s] = pairwise_sum(dev, n) / (double)n;
+    }
+    double forward_mean = pairwise_sum(forward, n * 2) / (double)(n * 2);
+    release(a, 1);
+    return Py_BuildValue("(dd)", forward_mean, (var[0] + var[1]) / 2);
+}
+
+/* ------------------------------------------------------------------ module */
+
+static PyMethodDef methods[] = {
+    {"effort", (PyCFunction)(void (*)(void))effort, METH_FASTCALL, "EffortModel.step's arithmetic."},
+    {"emg_excitation", (PyCFunction)(void (*)(void))emg_excitation, METH_FASTCALL,
+     "EmgSynthesizer.excitation's arithmetic."},
+    {"emg_step", (PyCFunction)(void (*)(void))emg_step, METH_FASTCALL, "EmgSynthesizer.step's arithmetic."},
+    {"vibration", (PyCFunction)(void (*)(void))vibration, METH_FASTCALL, "DeviceSensors.vibration's arithmetic."},
+    {"imu_statistics", (PyCFunction)(void (*)(void))imu_statistics, METH_FASTCALL,
+     "The reward's IMU statistics: mean forward acceleration and accelerometer-magnitude variance."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_kernels",
+    "Compiled per-control-period kernels; each mirrors a NumPy reference (see the C source).", -1, methods,
+    NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&module); }

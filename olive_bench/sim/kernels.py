@@ -1,0 +1,49 @@
+"""Which implementation of the per-period arithmetic runs: the compiled kernels or the NumPy references.
+
+The compiled module ``olive_bench.sim._kernels`` (``_kernels.c``) does the arithmetic of
+``EffortModel.step``, ``EmgSynthesizer.excitation`` and ``.step``, ``DeviceSensors.vibration`` and the
+reward's IMU statistics, in the order of operations of their NumPy code, which stays in place as the
+reference. The install builds it where a C compiler is found; the environment variable
+``OLIVE_BENCH_KERNELS`` chooses, read once at import:
+
+- unset or ``auto``: the compiled kernels where built, else the NumPy references, with a warning;
+- ``compiled``: the compiled kernels, or an ImportError that says how to build them;
+- ``numpy``: the NumPy references.
+
+Both give the same results to about 1e-12 (``tests/test_kernels.py``); on this project's machines, the
+same bits (``benchmarks/kernel_exactness.py``).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from types import ModuleType
+
+KERNELS_ENV = "OLIVE_BENCH_KERNELS"
+KERNEL_CHOICES = ("auto", "compiled", "numpy")
+
+
+def _load(choice: str) -> ModuleType | None:
+    if choice not in KERNEL_CHOICES:
+        raise ValueError(f"{KERNELS_ENV}={choice!r} is not a valid choice; valid: {', '.join(KERNEL_CHOICES)}")
+    if choice == "numpy":
+        return None
+    try:
+        from olive_bench.sim import _kernels
+    except ImportError as exc:
+        if choice == "compiled":
+            raise ImportError(
+                f"{KERNELS_ENV}=compiled, but olive_bench.sim._kernels is not built ({exc}); reinstall with a C "
+                "compiler present (`python -m pip install -e .`), or set "
+                f"{KERNELS_ENV}=numpy to run the NumPy references") from exc
+        warnings.warn("olive_bench.sim._kernels is not built (no C compiler at install?): the NumPy references "
+                      "run instead, with the same results but a slower simulator", RuntimeWarning, stacklevel=2)
+        return None
+    return _kernels
+
+
+kernels = _load(os.environ.get(KERNELS_ENV, "auto") or "auto")
+"""The compiled kernels module, or None where the NumPy references run."""
+KERNEL_BACKEND = "numpy" if kernels is None else "compiled"
+"""Which implementation runs: ``"compiled"`` or ``"numpy"``."""
