@@ -35,6 +35,7 @@ OBSERVATION_SLICES: dict[str, slice] = {
 _OBS_HIGH = np.array([200.0] * 3 + [50.0] * 3 + [200.0] * 3 + [50.0] * 3 + [math.pi] * 2 + [40.0] * 2 + [5.0] * 8
                      + [2000.0] * 2 + [1.0] * 4, dtype=np.float32)
 _OBS_LOW = np.concatenate([-_OBS_HIGH[:16], np.zeros(14, dtype=np.float32)])
+_OBS_LOW_F64, _OBS_HIGH_F64 = _OBS_LOW.astype(np.float64), _OBS_HIGH.astype(np.float64)  # the kernel's bounds
 
 _ACC = np.array([0, 1, 2, 6, 7, 8])
 _FORWARD_ACC = np.array([0, 6])
@@ -242,6 +243,16 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # ------------------------------------------------------------------ observation and reward
     def _observation(self, out: StepOutput) -> np.ndarray:
+        if kernels is not None:
+            obs32 = np.empty(30, dtype=np.float32)
+            kernels.observation(out.imu, out.hip_angle, out.hip_velocity, out.emg, out.vibration,
+                                out.intent_index if self.context == "oracle" else -1, _OBS_LOW_F64, _OBS_HIGH_F64,
+                                obs32)
+            return obs32
+        return self._observation_reference(out)
+
+    def _observation_reference(self, out: StepOutput) -> np.ndarray:
+        """``_observation`` in NumPy: the reference that the compiled kernel reproduces."""
         obs = np.empty(30, dtype=np.float64)
         obs[0:12] = np.add.reduce(out.imu, axis=0) / out.imu.shape[0]  # the mean of the 1 kHz samples
         obs[12:14] = out.hip_angle

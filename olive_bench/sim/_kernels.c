@@ -43,11 +43,15 @@ static void release(Arr *arrays, int count) {
     }
 }
 
-/* Take a float64 buffer of `ndim` dimensions; shape[i] < 0 accepts any length. */
-static int take(PyObject *obj, Arr *arr, int ndim, const Py_ssize_t *shape, int writable, const char *name) {
+/* Take a buffer of `ndim` dimensions of items of struct format `fmt` ("d": float64, "f": float32);
+ * shape[i] < 0 accepts any length. */
+static int take_format(PyObject *obj, Arr *arr, int ndim, const Py_ssize_t *shape, int writable, const char *name,
+                       const char *fmt) {
+    const char *kind = fmt[0] == 'd' ? "float64" : "float32";
+    Py_ssize_t itemsize = fmt[0] == 'd' ? 8 : 4;
     int flags = PyBUF_STRIDES | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
     if (PyObject_GetBuffer(obj, &arr->view, flags) != 0) {
-        PyErr_Format(PyExc_TypeError, "%s must be a%s float64 array", name, writable ? " writable" : "");
+        PyErr_Format(PyExc_TypeError, "%s must be a%s %s array", name, writable ? " writable" : "", kind);
         return -1;
     }
     arr->held = 1;
@@ -55,8 +59,8 @@ static int take(PyObject *obj, Arr *arr, int ndim, const Py_ssize_t *shape, int 
     if (f != NULL && (f[0] == '<' || f[0] == '=' || f[0] == '@')) {
         f++;
     }
-    if (f == NULL || strcmp(f, "d") != 0 || arr->view.itemsize != 8) {
-        PyErr_Format(PyExc_TypeError, "%s must be a float64 array (got format %s)", name,
+    if (f == NULL || strcmp(f, fmt) != 0 || arr->view.itemsize != itemsize) {
+        PyErr_Format(PyExc_TypeError, "%s must be a %s array (got format %s)", name, kind,
                      arr->view.format ? arr->view.format : "?");
         return -1;
     }
@@ -84,6 +88,10 @@ static int take(PyObject *obj, Arr *arr, int ndim, const Py_ssize_t *shape, int 
         return -1;
     }
     return 0;
+}
+
+static int take(PyObject *obj, Arr *arr, int ndim, const Py_ssize_t *shape, int writable, const char *name) {
+    return take_format(obj, arr, ndim, shape, writable, name, "d");
 }
 
 #define PTR(a) ((char *)(a).view.buf)
@@ -434,6 +442,77 @@ static PyObject *imu_statistics(PyObject *self, PyObject *const *args, Py_ssize_
     return Py_BuildValue("(dd)", forward_mean, (var[0] + var[1]) / 2);
 }
 
+/* ------------------------------------------------------------------ environment */
+
+/* observation(imu, hip_angle, hip_velocity, emg, vibration, context_index, low, high, out)
+ *
+ * The (30,) float32 observation: the mean of the imu (n, 12) samples, hip angles and velocities (2,)
+ * each, emg (8,), vibration (2,), and four context slots, zero but slot context_index (0-3) set to 1
+ * when context_index >= 0. A non-finite value becomes 0; every value is then clipped to [low, high]
+ * (30,) and rounded to float32. The reference is HipExoEnv._observation in envs/hip_exo.py. */
+static PyObject *observation(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (check_nargs(nargs, 9, "observation") != 0) {
+        return NULL;
+    }
+    long context = PyLong_AsLong(args[5]);
+    if (context == -1 && PyErr_Occurred()) {
+        return NULL;
+    }
+    if (context > 3) {
+        PyErr_Format(PyExc_ValueError, "context_index must be -1 (none) or 0 to 3; got %ld", context);
+        return NULL;
+    }
+    Arr a[8];
+    memset(a, 0, sizeof a);
+    const Py_ssize_t s_n12[2] = {-1, 12}, s_2[1] = {2}, s_8[1] = {8}, s_30[1] = {30};
+    if (take(args[0], &a[0], 2, s_n12, 0, "imu") || take(args[1], &a[1], 1, s_2, 0, "hip_angle")
+        || take(args[2], &a[2], 1, s_2, 0, "hip_velocity") || take(args[3], &a[3], 1, s_8, 0, "emg")
+        || take(args[4], &a[4], 1, s_2, 0, "vibration") || take(args[6], &a[5], 1, s_30, 0, "low")
+        || take(args[7], &a[6], 1, s_30, 0, "high") || take_format(args[8], &a[7], 1, s_30, 1, "out", "f")) {
+        release(a, 8);
+        return NULL;
+    }
+    Py_ssize_t n = a[0].view.shape[0];
+    if (n < 1) {
+        release(a, 8);
+        PyErr_SetString(PyExc_ValueError, "imu must have at least one row");
+        return NULL;
+    }
+    double obs[30];
+    for (int c = 0; c < 12; c++) {
+        double sum = AT2(a[0], 0, c);
+        for (Py_ssize_t i = 1; i < n; i++) {
+            sum += AT2(a[0], i, c);
+        }
+        obs[c] = sum / (double)n;
+    }
+    for (int i = 0; i < 2; i++) {
+        obs[12 + i] = AT1(a[1], i);
+        obs[14 + i] = AT1(a[2], i);
+        obs[24 + i] = AT1(a[4], i);
+    }
+    for (int i = 0; i < 8; i++) {
+        obs[16 + i] = AT1(a[3], i);
+    }
+    for (int i = 0; i < 4; i++) {
+        obs[26 + i] = i == context ? 1.0 : 0.0;
+    }
+    for (int i = 0; i < 30; i++) {
+        double x = isfinite(obs[i]) ? obs[i] : 0.0;
+        double lo = AT1(a[5], i), hi = AT1(a[6], i);
+        if (x < lo) { /* np.maximum(x, low) then np.minimum(x, high) */
+            x = lo;
+        }
+        if (x > hi) {
+            x = hi;
+        }
+        *(float *)(PTR(a[7]) + i * S(a[7], 0)) = (float)x;
+    }
+    release(a, 8);
+    Py_RETURN_NONE;
+}
+
 /* ------------------------------------------------------------------ module */
 
 static PyMethodDef methods[] = {
@@ -444,6 +523,8 @@ static PyMethodDef methods[] = {
     {"vibration", (PyCFunction)(void (*)(void))vibration, METH_FASTCALL, "DeviceSensors.vibration's arithmetic."},
     {"imu_statistics", (PyCFunction)(void (*)(void))imu_statistics, METH_FASTCALL,
      "The reward's IMU statistics: mean forward acceleration and accelerometer-magnitude variance."},
+    {"observation", (PyCFunction)(void (*)(void))observation, METH_FASTCALL,
+     "HipExoEnv._observation's arithmetic."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -46,10 +46,13 @@ class FootLoads:
 
     def __call__(self, data: mujoco.MjData) -> tuple[float, float]:
         load = [0.0, 0.0]
+        n = data.ncon
+        if not n:
+            return 0.0, 0.0
         side_of, f = self._side_of_geom, self._force
-        for i in range(data.ncon):
-            con = data.contact[i]
-            side = side_of.get(int(con.geom1), side_of.get(int(con.geom2)))
+        # the geom pairs of all contacts in one read (a per-contact data.contact[i] costs about 1 us each)
+        for i, (geom1, geom2) in enumerate(data.contact.geom[:n].tolist()):
+            side = side_of.get(geom1, side_of.get(geom2))
             if side is not None:
                 mujoco.mj_contactForce(self._model, data, i, f)
                 load[side] += float(f[0])
