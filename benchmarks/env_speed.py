@@ -75,6 +75,7 @@ import numpy as np
 
 import olive_bench
 from olive_bench.envs.registration import env_id
+from olive_bench.sim.kernels import KERNEL_BACKEND, KERNELS_ENV
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, SUBSTEPS
 from olive_bench.specs import terrain_names, user_names
 
@@ -430,6 +431,7 @@ def main(argv: list[str] | None = None) -> int:
         "mujoco": mujoco.__version__,
         "gymnasium": gym.__version__,
         "olive_bench": getattr(olive_bench, "__version__", "unknown"),
+        "kernels": KERNEL_BACKEND,
         "cpu_model": cpu_model(),
         "cpus_online": os.cpu_count(),
         "pinned_cpu": PINNED_CPU,
@@ -443,6 +445,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"command     : {command}")
     print(f"versions    : Python {meta['python']}, numpy {meta['numpy']}, mujoco {meta['mujoco']}, "
           f"gymnasium {meta['gymnasium']}, olive_bench {meta['olive_bench']}")
+    print(f"kernels     : {KERNEL_BACKEND} (per-period arithmetic; {KERNELS_ENV}=numpy runs the NumPy references)")
     print(f"cpu         : {meta['cpu_model']} ({meta['cpus_online']} online), "
           f"pinned to cpu {PINNED_CPU if PINNED_CPU is not None else 'n/a (no sched_setaffinity)'}, 1 thread")
     print(f"load average: {meta['load_average_start']} (1/5/15 min, at start)")

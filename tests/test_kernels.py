@@ -1,0 +1,179 @@
+"""The compiled per-period kernels agree with their NumPy references, check their inputs, and are built in CI."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from olive_bench.envs import hip_exo
+from olive_bench.envs.hip_exo import HipExoEnv
+from olive_bench.sim import kernels as kernel_choice
+from olive_bench.sim.physiology import EffortModel
+from olive_bench.sim.sensors import DeviceSensors, EmgSynthesizer
+
+K = kernel_choice.kernels
+needs_kernels = pytest.mark.skipif(K is None, reason="olive_bench.sim._kernels is not built here")
+RTOL = 1e-12
+
+
+def _close(a, b) -> None:
+    np.testing.assert_allclose(np.asarray(a, dtype=float), np.asarray(b, dtype=float), rtol=RTOL, atol=1e-15)
+
+
+@pytest.mark.skipif(not os.environ.get("CI"), reason="only CI must have a C compiler")
+def test_kernels_are_built_in_ci() -> None:
+    assert kernel_choice.KERNEL_BACKEND == "compiled"
+
+
+def test_a_bad_backend_choice_names_the_valid_ones() -> None:
+    with pytest.raises(ValueError, match="valid: auto, compiled, numpy"):
+        kernel_choice._load("fast")
+    assert kernel_choice._load("numpy") is None
+
+
+def _torques(rng: np.random.Generator, n: int = 10) -> np.ndarray:
+    # signed torques (Nm) spanning small to saturating values, and some exact zeros
+    x = rng.standard_normal((n, 2, 3)) * 10 ** rng.uniform(-1, 2.5, (n, 2, 3))
+    x[rng.random((n, 2, 3)) < 0.05] = 0.0
+    return x
+
+
+@needs_kernels
+def test_effort_kernel_matches_the_reference() -> None:
+    rng = np.random.default_rng(0)
+    for trial in range(200):
+        models = [EffortModel(60.0 + trial % 30, (1.0, 0.8), 12.0, ("female", "male")[trial % 2]) for _ in range(2)]
+        for m in models:
+            m.fatigue[:] = rng.uniform(0.0, 0.5, 2) if trial % 3 else 0.0
+            m.reference_activation = 0.1 if trial % 2 else None
+        fatigue_before = models[0].fatigue.copy()
+        models[1].fatigue[:] = fatigue_before
+        # the simulator passes strided views of its sensor buffer: test those, not only contiguous arrays
+        buf = rng.standard_normal((10, 20)) * 30
+        tau_servo = buf[:, 2:8].reshape(10, 2, 3)
+        omega = buf[:, 11:17].reshape(10, 2, 3) / 10
+        tau = tau_servo + _torques(rng)
+        fast = models[0].step(tau, tau_servo, omega, 0.01)
+        slow = models[1]._step_reference(tau, tau_servo, omega, 0.01)
+        _close(fast[0], slow[0])
+        _close(fast[1], slow[1])
+        _close(fast[2], slow[2])
+        _close(models[0].fatigue, models[1].fatigue)
+        _close(models[0].mean_activation, models[1].mean_activation)
+    assert models[0].mean_activation > 0.0
+
+
+@needs_kernels
+def test_emg_kernels_match_the_reference_over_a_session() -> None:
+    rng = np.random.default_rng(1)
+    fast, slow = EmgSynthesizer(1.0, 0.2, 0.05), EmgSynthesizer(1.0, 0.2, 0.05)
+    fast.reset(np.random.default_rng(5))
+    slow.reset(np.random.default_rng(5))
+    rng_fast, rng_slow = np.random.default_rng(9), np.random.default_rng(9)
+    fatigue = np.array([0.1, 0.3])
+    outputs = []
+    for _ in range(300):
+        a_net, a_cc = rng.uniform(0.0, 1.2, (2, 3)), rng.uniform(0.0, 0.3, (2, 3))
+        tau_mean = rng.standard_normal((2, 3)) * 20
+        exc_fast = EmgSynthesizer.excitation(a_net, a_cc, tau_mean)
+        exc_slow = EmgSynthesizer._excitation_reference(a_net, a_cc, tau_mean)
+        _close(exc_fast, exc_slow)
+        out_fast = fast.step(exc_fast, fatigue, 0.01, rng_fast)
+        out_slow = slow._step_reference(np.array(exc_slow), fatigue, 0.01, rng_slow)
+        _close(out_fast, out_slow)
+        outputs.append(out_fast)
+    for name in ("activation", "drift", "_noise", "_delay", "gain"):
+        _close(getattr(fast, name), getattr(slow, name))
+    assert np.ptp(np.array(outputs), axis=0).min() > 0.0  # every channel moved
+
+
+@needs_kernels
+def test_vibration_and_imu_kernels_match_the_references() -> None:
+    rng = np.random.default_rng(2)
+    prev = np.array([3.0, 5.0])
+    for _ in range(300):
+        buf = rng.standard_normal((10, 40)) * 50
+        strut = buf[:, 21:27].reshape(10, 2, 3)
+        r1, r2 = np.random.default_rng(3), np.random.default_rng(3)
+        fast = DeviceSensors.vibration(strut, prev, r1)
+        slow = DeviceSensors._vibration_reference(strut, prev, r2)
+        _close(fast[0], slow[0])
+        _close(fast[1], slow[1])
+        prev = fast[1]
+        imu = rng.standard_normal((10, 12)) * 4 + 9.81
+        forward, variance = hip_exo._imu_statistics(imu)
+        _close(forward, hip_exo._forward_acceleration(imu))
+        _close(variance, hip_exo._acceleration_variance(imu))
+
+
+@needs_kernels
+@pytest.mark.parametrize("context", ["none", "oracle"])
+def test_observation_kernel_matches_the_reference_with_bad_values(context: str) -> None:
+    rng = np.random.default_rng(4)
+    env = SimpleNamespace(context=context)
+    for trial in range(200):
+        out = SimpleNamespace(imu=rng.standard_normal((10, 12)) * 80, hip_angle=rng.standard_normal(2) * 2,
+                              hip_velocity=rng.standard_normal(2) * 30, emg=rng.standard_normal(8) * 3,
+                              vibration=rng.standard_normal(2) * 1500, intent_index=trial % 4)
+        if trial % 7 == 0:
+            out.emg[trial % 8] = (np.nan, np.inf, -np.inf)[trial % 3]
+        fast = HipExoEnv._observation(env, out)
+        slow = HipExoEnv._observation_reference(env, out)
+        assert fast.dtype == slow.dtype == np.float32
+        np.testing.assert_array_equal(fast, slow)  # float32 after clipping: equal, not merely close
+        assert np.isfinite(fast).all()
+
+
+@needs_kernels
+def test_kernels_name_a_wrong_shape_or_type() -> None:
+    good = np.zeros((10, 2, 3))
+    caps = np.ones((2, 3))
+    args = [good, good, good, caps, caps, np.zeros(2), np.ones(3), np.ones(3), 0.5, 0.3, 1.5,
+            np.empty((2, 3)), np.empty((2, 3))]
+    bad = list(args)
+    bad[3] = np.ones((3, 2))
+    with pytest.raises(ValueError, match=r"capacity_flexing must have shape \(2, 3\); got shape \(3, 2\)"):
+        K.effort(*bad)
+    bad = list(args)
+    bad[0] = np.zeros((10, 2, 3), dtype=np.float32)
+    with pytest.raises(TypeError, match="tau must be a float64 array"):
+        K.effort(*bad)
+    with pytest.raises(TypeError, match="takes 13 arguments"):
+        K.effort(*args[:5])
+    with pytest.raises(ValueError, match=r"imu must have shape \(n, 12\)"):
+        K.imu_statistics(np.zeros((10, 6)))
+
+
+_ROLLOUT = textwrap.dedent("""
+    import json, sys
+    import numpy as np, gymnasium as gym
+    import olive_bench
+    from olive_bench.sim.kernels import KERNEL_BACKEND
+    env = gym.make("olive_bench/HipExo-Uneven-P2-v0")
+    obs, info = env.reset(seed=11)
+    rng = np.random.default_rng(3)
+    rows = []
+    for _ in range(150):
+        obs, reward, term, trunc, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        rows.append(obs.tolist() + [reward, info["metabolic_rate"]] + list(info["reward_terms"].values()))
+    print(json.dumps({"backend": KERNEL_BACKEND, "rows": rows}))
+""")
+
+
+@needs_kernels
+def test_a_rollout_is_the_same_with_either_backend() -> None:
+    results = {}
+    for backend in ("numpy", "compiled"):
+        env = dict(os.environ, OLIVE_BENCH_KERNELS=backend)
+        done = subprocess.run([sys.executable, "-c", _ROLLOUT], env=env, capture_output=True, text=True, timeout=300,
+                              check=True)
+        results[backend] = json.loads(done.stdout.strip().splitlines()[-1])
+        assert results[backend]["backend"] == backend
+    _close(results["compiled"]["rows"], results["numpy"]["rows"])
