@@ -17,6 +17,7 @@ from olive_bench.envs.hip_exo import HipExoEnv
 from olive_bench.sim import kernels as kernel_choice
 from olive_bench.sim.physiology import EffortModel
 from olive_bench.sim.sensors import DeviceSensors, EmgSynthesizer
+from olive_bench.sim.simulator import _JERK_SCALE, SUBSTEPS, TIMESTEP_S, SensorColumns, _period_summary_reference
 
 K = kernel_choice.kernels
 needs_kernels = pytest.mark.skipif(K is None, reason="olive_bench.sim._kernels is not built here")
@@ -149,6 +150,47 @@ def test_kernels_name_a_wrong_shape_or_type() -> None:
         K.effort(*args[:5])
     with pytest.raises(ValueError, match=r"imu must have shape \(n, 12\)"):
         K.imu_statistics(np.zeros((10, 6)))
+
+
+# a sensor layout like the simulator's: (SUBSTEPS, 50) samples, hip angle columns two apart
+_COLUMNS = SensorColumns(imu=slice(0, 12), servo=slice(12, 18), dq=slice(18, 24), exo=slice(24, 26),
+                         guide=slice(26, 29), root_v=slice(29, 32), strut=slice(32, 38), com=slice(38, 41),
+                         com_vel=slice(41, 44), q_hip=slice(44, 47, 2), dq_hip=slice(47, 50, 2))
+
+
+@needs_kernels
+def test_period_summary_kernel_matches_the_reference() -> None:
+    rng = np.random.default_rng(6)
+    col = _COLUMNS
+    for _ in range(300):
+        buf = rng.standard_normal((SUBSTEPS, 50)) * 10 ** rng.uniform(-2, 2, 50)
+        ff = rng.standard_normal((2, 3)) * 20
+        tau, mean, acc, jerk = np.empty((SUBSTEPS, 2, 3)), np.empty(50), np.empty(3), np.empty(3)
+        power = K.period_summary(buf, ff, col.servo.start, col.guide.start, col.root_v.start, col.com_vel.start,
+                                 TIMESTEP_S, _JERK_SCALE, tau, mean, acc, jerk)
+        ref = _period_summary_reference(buf, ff, col)
+        for fast, slow in zip((tau, mean, power, acc, jerk), ref):
+            _close(fast, slow)
+
+
+@needs_kernels
+def test_device_samples_kernel_matches_the_reference_to_the_sign_of_zero() -> None:
+    rng = np.random.default_rng(7)
+    col = _COLUMNS
+    fast, slow = DeviceSensors(1.0), DeviceSensors(1.0)
+    fast.reset(np.random.default_rng(1))
+    slow.reset(np.random.default_rng(1))
+    r1, r2 = np.random.default_rng(2), np.random.default_rng(2)
+    for trial in range(300):
+        buf = rng.standard_normal((SUBSTEPS, 50)) * 5
+        # hip angles within half an encoder step of zero: Python's round() gives 0, never -0
+        buf[-1, col.q_hip] = rng.uniform(-2e-4, 2e-4, 2) if trial % 2 else rng.uniform(-1.0, 1.0, 2)
+        got = fast.read(buf, col.imu, col.q_hip, col.dq_hip, r1)
+        want = slow._read_reference(buf, col.imu, col.q_hip, col.dq_hip, r2)
+        _close(got[0], want[0])
+        _close(got[2], want[2])
+        np.testing.assert_array_equal(got[1], want[1])
+        assert (np.signbit(got[1]) == np.signbit(want[1])).all()
 
 
 _ROLLOUT = textwrap.dedent("""

@@ -442,6 +442,146 @@ static PyObject *imu_statistics(PyObject *self, PyObject *const *args, Py_ssize_
     return Py_BuildValue("(dd)", forward_mean, (var[0] + var[1]) / 2);
 }
 
+/* ------------------------------------------------------------------ the period's samples */
+
+static long take_index(PyObject *obj, const char *name, long limit) {
+    long v = PyLong_AsLong(obj);
+    if (v == -1 && PyErr_Occurred()) {
+        return -1;
+    }
+    if (v < 0 || v >= limit) {
+        PyErr_Format(PyExc_ValueError, "%s must be a column index in [0, %ld); got %ld", name, limit, v);
+        return -1;
+    }
+    return v;
+}
+
+/* period_summary(buf, ff, servo, guide, root_v, com_vel, timestep, jerk_scale, tau, mean, acc, jerk)
+ *   -> guide power (W)
+ *
+ * buf (n, m) the period's sensor samples; ff (2, 3) the user's feedforward torques (Nm); servo,
+ * guide, root_v, com_vel the first columns of the servo torques (6), guide forces (3), root
+ * velocities (3) and CoM velocity (3); timestep (s) and jerk_scale = (n - 2) timestep^2 (s^2).
+ * Writes tau (n, 2, 3) = servo torques + ff (Nm), mean (m,) the period means, acc (3,) the CoM
+ * acceleration at the period's end (m/s^2) and jerk (3,) its mean jerk (m/s^3). Returns the mean
+ * guide power (W). The reference is _period_summary_reference in simulator.py. */
+static PyObject *period_summary(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (check_nargs(nargs, 12, "period_summary") != 0) {
+        return NULL;
+    }
+    Arr a[6];
+    memset(a, 0, sizeof a);
+    const Py_ssize_t s_nm[2] = {-1, -1}, s_23[2] = {2, 3}, s_n23[3] = {-1, 2, 3}, s_m[1] = {-1}, s_3[1] = {3};
+    if (take(args[0], &a[0], 2, s_nm, 0, "buf") || take(args[1], &a[1], 2, s_23, 0, "ff")
+        || take(args[8], &a[2], 3, s_n23, 1, "tau") || take(args[9], &a[3], 1, s_m, 1, "mean")
+        || take(args[10], &a[4], 1, s_3, 1, "acc") || take(args[11], &a[5], 1, s_3, 1, "jerk")) {
+        release(a, 6);
+        return NULL;
+    }
+    Py_ssize_t n = a[0].view.shape[0], m = a[0].view.shape[1];
+    long servo = take_index(args[2], "servo", (long)m - 5);
+    long guide = servo < 0 ? -1 : take_index(args[3], "guide", (long)m - 2);
+    long root_v = guide < 0 ? -1 : take_index(args[4], "root_v", (long)m - 2);
+    long com_vel = root_v < 0 ? -1 : take_index(args[5], "com_vel", (long)m - 2);
+    double timestep = com_vel < 0 ? 0.0 : PyFloat_AsDouble(args[6]);
+    double jerk_scale = com_vel < 0 ? 0.0 : PyFloat_AsDouble(args[7]);
+    if (PyErr_Occurred()) {
+        release(a, 6);
+        return NULL;
+    }
+    if (n < 3 || a[2].view.shape[0] != n || a[3].view.shape[0] != m) {
+        release(a, 6);
+        PyErr_SetString(PyExc_ValueError, "buf needs at least 3 rows, tau as many rows and mean one value per column");
+        return NULL;
+    }
+    double power = 0.0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        for (int s = 0; s < 2; s++) {
+            for (int j = 0; j < 3; j++) {
+                AT3(a[2], i, s, j) = AT2(a[0], i, servo + 3 * s + j) + AT2(a[1], s, j);
+            }
+        }
+        for (Py_ssize_t c = 0; c < m; c++) {
+            AT1(a[3], c) = i == 0 ? AT2(a[0], 0, c) : AT1(a[3], c) + AT2(a[0], i, c);
+        }
+        double p0 = AT2(a[0], i, guide) * AT2(a[0], i, root_v);
+        double p1 = AT2(a[0], i, guide + 1) * AT2(a[0], i, root_v + 1);
+        double p2 = AT2(a[0], i, guide + 2) * AT2(a[0], i, root_v + 2);
+        power += (p0 + p2) + p1;
+    }
+    for (Py_ssize_t c = 0; c < m; c++) {
+        AT1(a[3], c) /= (double)n;
+    }
+    for (int k = 0; k < 3; k++) {
+        double v0 = AT2(a[0], 0, com_vel + k), v1 = AT2(a[0], 1, com_vel + k);
+        double v_2 = AT2(a[0], n - 2, com_vel + k), v_1 = AT2(a[0], n - 1, com_vel + k);
+        AT1(a[4], k) = (v_1 - v_2) / timestep;
+        AT1(a[5], k) = (v_1 - v_2 - v1 + v0) / jerk_scale;
+    }
+    release(a, 6);
+    return PyFloat_FromDouble(power / (double)n);
+}
+
+/* device_samples(buf, imu, q_left, q_right, dq_left, dq_right, bias, noise_sd, z, resolution,
+ *                velocity_noise, imu_out, angle_out, velocity_out)
+ *
+ * The device's IMU and encoder readings of one period. buf (n, m) the sensor samples; imu the first
+ * of the 12 true IMU columns; q_left ... dq_right the hip angle and velocity columns; bias and
+ * noise_sd (12,); z (n * 12 + 2,) standard normal draws (the IMU's, then the two encoder velocity
+ * draws); resolution (rad) the encoder step; velocity_noise (rad/s). Writes imu_out (n, 12), and the
+ * last sample's quantised angles angle_out (2,) and noisy velocities velocity_out (2,). The reference
+ * is DeviceSensors._read_reference in sensors.py. */
+static PyObject *device_samples(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (check_nargs(nargs, 14, "device_samples") != 0) {
+        return NULL;
+    }
+    Arr a[7];
+    memset(a, 0, sizeof a);
+    const Py_ssize_t s_nm[2] = {-1, -1}, s_12[1] = {12}, s_z[1] = {-1}, s_n12[2] = {-1, 12}, s_2[1] = {2};
+    if (take(args[0], &a[0], 2, s_nm, 0, "buf") || take(args[6], &a[1], 1, s_12, 0, "bias")
+        || take(args[7], &a[2], 1, s_12, 0, "noise_sd") || take(args[8], &a[3], 1, s_z, 0, "z")
+        || take(args[11], &a[4], 2, s_n12, 1, "imu_out") || take(args[12], &a[5], 1, s_2, 1, "angle_out")
+        || take(args[13], &a[6], 1, s_2, 1, "velocity_out")) {
+        release(a, 7);
+        return NULL;
+    }
+    Py_ssize_t n = a[0].view.shape[0], m = a[0].view.shape[1];
+    long imu = take_index(args[1], "imu", (long)m - 11);
+    long cols[4] = {-1, -1, -1, -1};
+    const char *names[4] = {"q_left", "q_right", "dq_left", "dq_right"};
+    for (int i = 0; i < 4 && !PyErr_Occurred(); i++) {
+        cols[i] = take_index(args[2 + i], names[i], (long)m);
+    }
+    double resolution = PyErr_Occurred() ? 0.0 : PyFloat_AsDouble(args[9]);
+    double velocity_noise = PyErr_Occurred() ? 0.0 : PyFloat_AsDouble(args[10]);
+    if (PyErr_Occurred()) {
+        release(a, 7);
+        return NULL;
+    }
+    if (n < 1 || a[4].view.shape[0] != n || a[3].view.shape[0] != n * 12 + 2) {
+        release(a, 7);
+        PyErr_SetString(PyExc_ValueError, "imu_out needs buf's rows and z n * 12 + 2 draws");
+        return NULL;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        for (int c = 0; c < 12; c++) {
+            AT2(a[4], i, c) = (AT2(a[0], i, imu + c) + AT1(a[1], c)) + AT1(a[3], i * 12 + c) * AT1(a[2], c);
+        }
+    }
+    for (int s = 0; s < 2; s++) {
+        double q = AT2(a[0], n - 1, cols[s]), dq = AT2(a[0], n - 1, cols[2 + s]);
+        /* round half to even (the default rounding mode), as Python's round(), whose integer result
+         * has no sign of zero: + 0.0 turns nearbyint's -0.0 into 0.0 */
+        AT1(a[5], s) = isfinite(q) ? (nearbyint(q / resolution) + 0.0) * resolution : q;
+        double e = 0.0 + velocity_noise * AT1(a[3], n * 12 + s); /* Generator.normal(0.0, velocity_noise) */
+        AT1(a[6], s) = dq + e;
+    }
+    release(a, 7);
+    Py_RETURN_NONE;
+}
+
 /* ------------------------------------------------------------------ environment */
 
 /* observation(imu, hip_angle, hip_velocity, emg, vibration, context_index, low, high, out)
@@ -523,6 +663,10 @@ static PyMethodDef methods[] = {
     {"vibration", (PyCFunction)(void (*)(void))vibration, METH_FASTCALL, "DeviceSensors.vibration's arithmetic."},
     {"imu_statistics", (PyCFunction)(void (*)(void))imu_statistics, METH_FASTCALL,
      "The reward's IMU statistics: mean forward acceleration and accelerometer-magnitude variance."},
+    {"period_summary", (PyCFunction)(void (*)(void))period_summary, METH_FASTCALL,
+     "The period's torques, means, guide power and CoM derivatives."},
+    {"device_samples", (PyCFunction)(void (*)(void))device_samples, METH_FASTCALL,
+     "DeviceSensors.read's arithmetic."},
     {"observation", (PyCFunction)(void (*)(void))observation, METH_FASTCALL,
      "HipExoEnv._observation's arithmetic."},
     {NULL, NULL, 0, NULL},

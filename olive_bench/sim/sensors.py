@@ -194,6 +194,28 @@ class DeviceSensors:
         """New session: new IMU biases."""
         self.bias = rng.normal(0.0, 1.0, 12) * np.array(([IMU_ACC_BIAS] * 3 + [IMU_GYRO_BIAS] * 3) * 2)
 
+    def read(self, buf: np.ndarray, imu: slice, q_hip: slice, dq_hip: slice, rng: np.random.Generator
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The IMU samples (n, 12) and the last sample's encoder angles (2,) and velocities (2,) of one
+        period, from its physics samples ``buf`` (n, nsensordata) and the columns of the true IMU values
+        and of the left and right hip angles and velocities (``q_hip``, ``dq_hip``: two-column slices)."""
+        if kernels is None:
+            return self._read_reference(buf, imu, q_hip, dq_hip, rng)
+        n = buf.shape[0]
+        z = rng.standard_normal(n * 12 + 2)  # the IMU's draws, then the encoders': the references' order
+        samples, angles, velocities = np.empty((n, 12)), np.empty(2), np.empty(2)
+        kernels.device_samples(buf, imu.start, q_hip.start, q_hip.start + q_hip.step, dq_hip.start,
+                               dq_hip.start + dq_hip.step, self.bias, self._noise_sd, z, ENCODER_RESOLUTION_RAD,
+                               ENCODER_VEL_NOISE, samples, angles, velocities)
+        return samples, angles, velocities
+
+    def _read_reference(self, buf: np.ndarray, imu: slice, q_hip: slice, dq_hip: slice, rng: np.random.Generator
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``read`` in NumPy: the reference that the compiled kernel reproduces."""
+        last = buf[-1]
+        samples = self.imu(buf[:, imu], rng)
+        return (samples, *self.encoders(last[q_hip].tolist(), last[dq_hip].tolist(), rng))
+
     def imu(self, true: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Noisy 1 kHz samples (n, 12) from the true ones: left accelerometer xyz, left gyroscope xyz,
         right accelerometer, right gyroscope (m/s^2, rad/s)."""

@@ -22,6 +22,7 @@ import numpy as np
 from olive_bench.sim import memory_store
 from olive_bench.sim.gait_events import FootLoads
 from olive_bench.sim.human import BASE_LEARNING_RATE, GaitPlanner, MotorMemory
+from olive_bench.sim.kernels import kernels
 from olive_bench.sim.model import (
     TIMESTEP_S,
     BodyDims,
@@ -163,6 +164,21 @@ def _sensor_columns(sl: dict[str, slice]) -> SensorColumns:
     )
 
 
+_JERK_SCALE = (SUBSTEPS - 2) * TIMESTEP_S**2
+"""(s^2) The mean jerk's denominator over one period of SUBSTEPS samples."""
+
+
+def _period_summary_reference(buf: np.ndarray, ff: np.ndarray, col: SensorColumns
+                              ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray]:
+    """``ExoSimulator._period_summary`` in NumPy: the reference that the compiled kernel reproduces."""
+    n = buf.shape[0]
+    tau = buf[:, col.servo].reshape(n, 2, 3) + ff
+    mean = np.add.reduce(buf, axis=0) / n  # (nsensordata,) period means, as buf.mean(axis=0)
+    power = float(np.einsum("ij,ij->", buf[:, col.guide], buf[:, col.root_v])) / n
+    acc, jerk = _com_derivatives(buf[:, col.com_vel])
+    return tau, mean, power, acc, jerk
+
+
 def _com_derivatives(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centre-of-mass acceleration (3,) (m/s^2) at the end of a period and mean jerk (3,) (m/s^3) over
     it, by finite differences of the period's 1 kHz CoM velocity samples ``v`` (n, 3) (m/s)."""
@@ -213,8 +229,7 @@ class ExoSimulator:
         self._qpos_hip = [row[0] for row in self._qpos_leg]
         self._foot_bodies: list[int] = self.h.foot_bodies.tolist()
         self._foot_loads = FootLoads(self.model, self._foot_bodies)
-        self._is_body_geom = np.zeros(self.model.ngeom, dtype=bool)
-        self._is_body_geom[list(self.h.body_geoms)] = True
+        self._body_geom_ids = frozenset(int(g) for g in self.h.body_geoms)
         self._span_intent = [self.terrain.intent_index_at(0.5 * (sp.x0 + sp.x1)) for sp in self.terrain.spans]
         self._buf = np.zeros((SUBSTEPS, self.model.nsensordata))
         self._kv_over_kp: list[float] = (self.gains.kv / self.gains.kp).tolist()
@@ -334,8 +349,7 @@ class ExoSimulator:
         col = self._col
         tau_servo = buf[:, col.servo].reshape(n, 2, 3)
         omega = buf[:, col.dq].reshape(n, 2, 3)
-        tau = tau_servo + ff
-        mean = np.add.reduce(buf, axis=0) / n  # (nsensordata,) period means, as buf.mean(axis=0)
+        tau, mean, guide_power, acc_com, jerk = self._period_summary(buf, ff)
         rate, a_net, a_cc = self.effort.step(tau, tau_servo, omega, CONTROL_PERIOD_S)
         exo_mean = mean[col.exo]
         self.memory.adapt(modes, phases, exo_mean)
@@ -343,9 +357,8 @@ class ExoSimulator:
         tau_mean = tau_servo_mean + ff
 
         # sensors
-        imu = self.sensors.imu(buf[:, col.imu], self.rng)
+        imu, enc_q, enc_dq = self.sensors.read(buf, col.imu, col.q_hip, col.dq_hip, self.rng)
         last = buf[-1]
-        enc_q, enc_dq = self.sensors.encoders(last[col.q_hip].tolist(), last[col.dq_hip].tolist(), self.rng)
         emg = self.emg.step(self.emg.excitation(a_net, a_cc, tau_mean), self.effort.fatigue, CONTROL_PERIOD_S, self.rng)
         strut = buf[:, col.strut].reshape(n, 2, 3)
         vib, self._strut_mag_prev = self.sensors.vibration(strut, self._strut_mag_prev, self.rng)
@@ -355,10 +368,8 @@ class ExoSimulator:
         if self.practice_rate > 0.0 and np.abs(self.joint_angles() - tg.q).max() < PRACTICE_MAX_ERROR_RAD:
             self.memory.practise(tg.mode, tg.phase, tau_servo_mean, float(guide[0]), float(guide[1]), float(guide[2]),
                                  tg.weight_share, self.practice_rate)
-        guide_power = float(np.einsum("ij,ij->", buf[:, col.guide], buf[:, col.root_v])) / n
         com = last[col.com].tolist()
         com[0] += self.lap_offset
-        acc_com, jerk = _com_derivatives(buf[:, col.com_vel])
         qpos_now = d.qpos
         pel = [float(qpos_now[i]) for i in self._qpos_root]
         fall = (
@@ -384,6 +395,19 @@ class ExoSimulator:
         if pel[0] > self.terrain.lap_m + START_X_M:
             self._wrap()
         return out
+
+    def _period_summary(self, buf: np.ndarray, ff: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray]:
+        """From the period's samples ``buf`` (SUBSTEPS, nsensordata) and feedforward ``ff`` (2, 3) (Nm):
+        the user's joint torques (SUBSTEPS, 2, 3) (Nm), the period means (nsensordata,), the mean guide
+        power (W), and the CoM's acceleration (3,) (m/s^2) and jerk (3,) (m/s^3)."""
+        n, col = SUBSTEPS, self._col
+        if kernels is not None:
+            tau, mean, acc, jerk = np.empty((n, 2, 3)), np.empty(buf.shape[1]), np.empty(3), np.empty(3)
+            power = kernels.period_summary(buf, ff, col.servo.start, col.guide.start, col.root_v.start,
+                                           col.com_vel.start, TIMESTEP_S, _JERK_SCALE, tau, mean, acc, jerk)
+            return tau, mean, power, acc, jerk
+        return _period_summary_reference(buf, ff, col)
 
     def _safe_command(self, command: np.ndarray, hip: list[float]) -> list[float]:
         """The device's safety layer: the command (2,) (fraction of the limit) clamped to [-1, 1], then
@@ -443,7 +467,11 @@ class ExoSimulator:
         A shank grazing a stair nose is a stumble the walker recovers from, not a fall; a real fall
         also drops or pitches the pelvis, which the height and pitch criteria catch."""
         n = self.data.ncon
-        return bool(n) and bool(self._is_body_geom[self.data.contact.geom[:n]].any())
+        if not n:
+            return False
+        body = self._body_geom_ids
+        # a Python loop over the pairs: NumPy's fancy indexing of the geom flags cost about 12 us here
+        return any(geom1 in body or geom2 in body for geom1, geom2 in self.data.contact.geom[:n].tolist())
 
 
 @functools.cache
