@@ -1,7 +1,7 @@
 /* Compiled per-control-period kernels of the simulated user's physiology and the device's sensors.
  *
  * Each kernel does the arithmetic of one NumPy reference in olive_bench/sim/physiology.py,
- * olive_bench/sim/sensors.py or olive_bench/envs/hip_exo.py, in the same order of operations, so
+ * sensors.py or simulator.py, or olive_bench/envs/hip_exo.py, in the same order of operations, so
  * that on a machine whose NumPy sums as the comments say the two give the same bits (tests/
  * test_kernels.py checks agreement to 1e-12 relative; benchmarks/kernel_exactness.py counts exact
  * matches). Why: the per-period Python work on small arrays cost more than the physics
@@ -14,7 +14,8 @@
  *     128 elements), see pairwise_sum below;
  *   - einsum("...k,...k->...") over k = 3 adds (p0 + p2) + p1 where k is contiguous, (p0 + p1) + p2 where
  *     it is not;
- *   - einsum("ns,ns->s") adds the products one after another, starting from 0;
+ *   - einsum("ns,ns->s") adds the products one after another, starting from 0, and einsum("ij,ij->")
+ *     over rows of three adds each row's (p0 + p2) + p1 to a sum started at 0, row after row;
  *   - a dot product of three elements adds (p0 + p1) + p2;
  *   - a small matrix product (OpenBLAS dgemm) accumulates fused multiply-adds, k ascending, from 0.
  * The build passes -ffp-contract=off, so the compiler fuses no other multiply-add.
