@@ -297,8 +297,8 @@ static PyObject *emg_excitation(PyObject *self, PyObject *const *args, Py_ssize_
  * One control period of the EMG envelope. excitation (8,) enters the delay line delay (d, 8), whose
  * oldest row drives the activation dynamics; activation, drift and noise (8,) are the state, updated
  * in place; gain (8,) the electrode gains; fatigue (2,); z (24,) standard normal draws (drift,
- * envelope noise, noise floor); constants (10,): dt (s), tau_act (s), tau_deact (s), drift step,
- * noise filter gain k, noise kick, noise gain, floor (MVC), fatigue gain, and an unused 0. out (8,)
+ * envelope noise, noise floor); constants (9,): dt (s), tau_act (s), tau_deact (s), drift step,
+ * noise filter gain k, noise kick, noise gain, floor (MVC) and fatigue gain. out (8,)
  * the envelope (MVC). The reference is EmgSynthesizer.step in sensors.py. */
 static PyObject *emg_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
@@ -307,12 +307,12 @@ static PyObject *emg_step(PyObject *self, PyObject *const *args, Py_ssize_t narg
     }
     Arr a[10];
     memset(a, 0, sizeof a);
-    const Py_ssize_t s_8[1] = {8}, s_d8[2] = {-1, 8}, s_2[1] = {2}, s_24[1] = {24}, s_10[1] = {10};
+    const Py_ssize_t s_8[1] = {8}, s_d8[2] = {-1, 8}, s_2[1] = {2}, s_24[1] = {24}, s_9[1] = {9};
     if (take(args[0], &a[0], 1, s_8, 0, "excitation") || take(args[1], &a[1], 2, s_d8, 1, "delay")
         || take(args[2], &a[2], 1, s_8, 1, "activation") || take(args[3], &a[3], 1, s_8, 1, "drift")
         || take(args[4], &a[4], 1, s_8, 1, "noise") || take(args[5], &a[5], 1, s_8, 0, "gain")
         || take(args[6], &a[6], 1, s_2, 0, "fatigue") || take(args[7], &a[7], 1, s_24, 0, "z")
-        || take(args[8], &a[8], 1, s_10, 0, "constants") || take(args[9], &a[9], 1, s_8, 1, "out")) {
+        || take(args[8], &a[8], 1, s_9, 0, "constants") || take(args[9], &a[9], 1, s_8, 1, "out")) {
         release(a, 10);
         return NULL;
     }

@@ -131,14 +131,14 @@ class EmgSynthesizer:
         return out
 
     def _constants(self, dt: float) -> np.ndarray:
-        """The kernel's (10,) constants for a period of ``dt`` (s), in the order ``_kernels.emg_step`` reads."""
+        """The kernel's (9,) constants for a period of ``dt`` (s), in the order ``_kernels.emg_step`` reads."""
         cached = self._constants_cache
         if cached is not None and cached[0] == dt:
             return cached[1]
         k = 1.0 - math.exp(-dt * 2 * math.pi * 5.0)
         values = np.array([dt, EMG_TAU_ACT_S, EMG_TAU_DEACT_S, self.drift_per_min * math.sqrt(dt / 60.0), k,
                            math.sqrt(2.0 / k), EMG_ENVELOPE_NOISE * self.noise_scale,
-                           EMG_FLOOR_MVC * self.noise_scale, EMG_FATIGUE_GAIN, 0.0])
+                           EMG_FLOOR_MVC * self.noise_scale, EMG_FATIGUE_GAIN])
         self._constants_cache = (dt, values)
         return values
 
