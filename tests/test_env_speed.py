@@ -3,9 +3,6 @@
 The script pins its process to one core when imported, so these tests run it in a child process."""
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 SCRIPT_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
@@ -31,14 +28,9 @@ print(json.dumps({"rtf": m.rtf, "mean_us": m.mean_us, "physics_rtf": m.physics_r
 """
 
 
-def run(*args: str) -> subprocess.CompletedProcess:
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "disable")}
-    return subprocess.run([sys.executable, *args], check=False, capture_output=True, text=True, env=env,
-                          timeout=120)
 
-
-def test_a_row_reports_its_median_round_with_every_rounds_figures() -> None:
-    out = run("-c", MEDIAN_PROBE, str(SCRIPT_DIR))
+def test_a_row_reports_its_median_round_with_every_rounds_figures(run_python) -> None:
+    out = run_python("-c", MEDIAN_PROBE, str(SCRIPT_DIR), timeout=120)
     assert out.returncode == 0, out.stderr
     got = json.loads(out.stdout)
     # rounds at 12, 9, 15 and 10x: the lower middle one (10x) is reported, with its own other columns
@@ -50,7 +42,7 @@ def test_a_row_reports_its_median_round_with_every_rounds_figures() -> None:
     assert got["empty"] == "no rounds measured"
 
 
-def test_rounds_below_one_are_refused_with_the_value() -> None:
-    out = run(str(SCRIPT_DIR / "env_speed.py"), "--rounds", "0")
+def test_rounds_below_one_are_refused_with_the_value(run_python) -> None:
+    out = run_python(str(SCRIPT_DIR / "env_speed.py"), "--rounds", "0", timeout=120)
     assert out.returncode == 2
     assert "--rounds must be at least 1, got 0" in out.stderr

@@ -4,9 +4,6 @@ The script pins its process to one core when imported (through env_speed), so th
 child process."""
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 SCRIPT_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
@@ -35,14 +32,9 @@ print(json.dumps({"short": lines("flat", 350.0, 150.0), "met": lines("uneven", 4
 """
 
 
-def run(*args: str) -> subprocess.CompletedProcess:
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "disable")}
-    return subprocess.run([sys.executable, *args], check=False, capture_output=True, text=True, env=env,
-                          timeout=300)
 
-
-def test_the_parts_are_exclusive_and_the_methods_are_restored() -> None:
-    out = run("-c", PARTS_PROBE, str(SCRIPT_DIR))
+def test_the_parts_are_exclusive_and_the_methods_are_restored(run_python) -> None:
+    out = run_python("-c", PARTS_PROBE, str(SCRIPT_DIR))
     assert out.returncode == 0, out.stderr
     got = json.loads(out.stdout)
     parts = got["parts"]
@@ -54,8 +46,8 @@ def test_the_parts_are_exclusive_and_the_methods_are_restored() -> None:
     assert got["restored"]
 
 
-def test_the_budget_says_what_is_left_met_or_impossible() -> None:
-    out = run("-c", BUDGET_PROBE, str(SCRIPT_DIR))
+def test_the_budget_says_what_is_left_met_or_impossible(run_python) -> None:
+    out = run_python("-c", BUDGET_PROBE, str(SCRIPT_DIR))
     assert out.returncode == 0, out.stderr
     got = json.loads(out.stdout)
     # flat: 50x allows 200 us; 150 us of physics leave 50 us for a rest that takes 200 us now
@@ -67,9 +59,9 @@ def test_the_budget_says_what_is_left_met_or_impossible() -> None:
     assert len(got["none"]) == 1  # no target for stairs: only the figures
 
 
-def test_bad_arguments_are_refused_with_the_valid_choices() -> None:
-    out = run(str(SCRIPT_DIR / "step_budget.py"), "--steps", "0")
+def test_bad_arguments_are_refused_with_the_valid_choices(run_python) -> None:
+    out = run_python(str(SCRIPT_DIR / "step_budget.py"), "--steps", "0")
     assert out.returncode == 2 and "--steps must be at least 1, got 0" in out.stderr
-    out = run(str(SCRIPT_DIR / "step_budget.py"), "--terrains", "moon")
+    out = run_python(str(SCRIPT_DIR / "step_budget.py"), "--terrains", "moon")
     assert out.returncode == 2
     assert "unknown terrain(s) moon; valid: course, flat, slope, stairs, uneven" in out.stderr
