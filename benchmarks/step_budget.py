@@ -3,7 +3,8 @@
 
 ``env_speed.py`` says how fast an environment steps; this script says why. For each terrain (one
 user, default P1, zero torque) it creates the environment with ``gymnasium.make``, walks ``--warmup``
-untimed steps, and then measures in two ways, ``--rounds`` times each, keeping the fastest round:
+untimed steps, and then measures in two ways, ``--rounds`` times each, keeping the fastest round
+(the episode's time limit is lifted, Gymnasium's wrappers stay; a fall stops the script with an error):
 
 * **uninstrumented**: ``--steps`` calls of ``env.step``, timed as a whole (microseconds per step);
 * **instrumented**: the same number of steps with a timer around each part below, which costs
@@ -27,7 +28,6 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -106,25 +106,25 @@ class Timers:
         self._saved.clear()
 
 
-def time_steps(step: Callable[[], object], steps: int, rounds: int) -> float:
-    """Fastest of ``rounds`` rounds of ``steps`` calls: seconds per call."""
-    best = float("inf")
-    for _ in range(rounds):
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            step()
-        best = min(best, (time.perf_counter() - t0) / steps)
-    return best
+def run_steps(env: gym.Env, action: np.ndarray, steps: int) -> float:
+    """Wall time (s) of ``steps`` calls of ``env.step(action)``; a fall would end the episode and the
+    measurement with it, so it is an error."""
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        if env.step(action)[2]:
+            raise RuntimeError("the simulated user fell during the measurement: its figures would mix "
+                               "walking with resets; use another --user or terrain")
+    return time.perf_counter() - t0
 
 
 def measure(terrain: str, user: str, steps: int, warmup: int, rounds: int) -> dict:
     """Per-step wall time (us) of the whole step and of each part, for one terrain."""
-    env = gym.make(env_id(terrain, user))
+    # Gymnasium's wrappers stay in place (they are part of the cost); only the time limit is lifted
+    env = gym.make(env_id(terrain, user), max_episode_steps=warmup + 2 * rounds * steps + 1)
     env.reset(seed=0)
     action = np.zeros(2, dtype=np.float32)
-    for _ in range(warmup):
-        env.step(action)
-    plain_us = 1e6 * time_steps(lambda: env.step(action), steps, rounds)
+    run_steps(env, action, warmup)
+    plain_us = 1e6 * min(run_steps(env, action, steps) for _ in range(rounds)) / steps
 
     timers = Timers()
     for label, cls, names in PARTS_IN_SIMULATOR + PARTS_IN_ENV:
@@ -136,8 +136,7 @@ def measure(terrain: str, user: str, steps: int, warmup: int, rounds: int) -> di
     try:
         for _ in range(rounds):
             timers.reset()
-            for _ in range(steps):
-                env.step(action)
+            run_steps(env, action, steps)
             if best is None or timers.seconds["env step"] < best["env step"]:
                 best = dict(timers.seconds)
     finally:
