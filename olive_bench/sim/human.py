@@ -50,6 +50,13 @@ DESCENT_AIM_SHORT_M = 0.0
 """Going down stairs the swing foot aims this far behind its foothold: the leg's momentum carries it on."""
 FOOTHOLD_MARGIN_M = 0.01
 """Clear flat surface a foothold needs beyond the foot's contact spheres, front and back (m)."""
+RESET_LEAD_S = 0.1
+RESET_STEP_S = 0.01
+"""A reset follows the plan from ``RESET_LEAD_S`` before the start in steps of ``RESET_STEP_S`` (s) (the
+control period), so that the start pose and joint rates are those of walking at the start instant, and
+the trailing leg's swing begins from its stance pose and rates. Without it the swing began from a zero
+pose at rest, 0.1 s after every reset the swing's clearance search raised P1's left knee set-point by
+0.47 rad in one control period, and the hip servo gave 378 Nm (a metabolic rate of 112 W/kg)."""
 MAX_REANCHOR_M = 0.15
 """Largest correction of a footfall to where the foot really landed (m)."""
 REANCHOR_THRESHOLD_M = 0.01
@@ -407,11 +414,12 @@ class GaitPlanner:
         if rng is not None:
             self._variability_rng = rng
         L = self.level_step_m
+        t_left = -self._step_duration(0, 0)
         self.footfalls = []
-        zl, pl = self._foot_pose_on_ground(x0 - 0.5 * L, 0)
-        zr, pr = self._foot_pose_on_ground(x0 + 0.5 * L, 1)
-        self.footfalls.append(Footfall(-self._step_duration(0, 0), x0 - 0.5 * L, zl, pl, 0, 0))
-        self.footfalls.append(Footfall(0.0, x0 + 0.5 * L, zr, pr, 1, 0))
+        for t, x, side in ((t_left - self._step_duration(0, 1), x0 - 1.5 * L, 1), (t_left, x0 - 0.5 * L, 0),
+                           (0.0, x0 + 0.5 * L, 1)):
+            z, pitch = self._foot_pose_on_ground(x, side)
+            self.footfalls.append(Footfall(t, x, z, pitch, side, 0))
         self._prev_q = None
         self._z_ref = math.nan
         self._pitch = math.nan
@@ -420,8 +428,11 @@ class GaitPlanner:
         self._last_q = [_ZERO3, _ZERO3]
         self._rate_source = None
         self._ensure(0.0)
-        targets = self.targets(0.0, 0.01)
-        self._prev_q = None
+        # follow the plan for the last RESET_LEAD_S before the start: the leg about to swing (the left,
+        # at the end of its stance) starts its swing path from its stance pose and rates, as in walking
+        n = round(RESET_LEAD_S / RESET_STEP_S)
+        for k in range(n, 0, -1):
+            targets = self.targets(-k * RESET_STEP_S, RESET_STEP_S)
         return targets
 
     def shift(self, dx: float) -> None:
