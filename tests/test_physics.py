@@ -237,3 +237,27 @@ def test_p1_climbs_the_course_stairs_under_adversarial_torque() -> None:
     run = walk("P1", "course", 66.0, policy=lambda out: -np.sign(out.human_hip_torque), seed=[2489011676, 0])
     assert not run["fall"].any()
     assert run["x"][-1] > 32.0  # up and down both stair flights (risers from 25.0 m, the last tread ends at 31.5 m)
+
+
+def test_a_foot_going_down_stairs_lands_on_its_own_tread(monkeypatch) -> None:
+    """Going down, the swing foot is carried over its tread before it is lowered (``DESCENT_LOWER_FROM``)
+    and re-anchored where it lands (``LATE_LANDING_UNTIL``). Before, P1's foot was re-anchored at the
+    planned strike while still in the air, on average 10.5 cm behind its foothold, and 24 of 27 descending
+    footfalls a minute were re-planned one tread up (+0.16 m) with hip torques of up to 340 Nm."""
+    from olive_bench.sim import human
+
+    moves: list[tuple[int, float]] = []
+    reanchor = human.GaitPlanner._reanchor
+
+    def recording(self, i, actual_ankle_x, phase):
+        f = self.footfalls[i]
+        mode, z = f.mode, f.z
+        reanchor(self, i, actual_ankle_x, phase)
+        moves.append((mode, self.footfalls[i].z - z))
+
+    monkeypatch.setattr(human.GaitPlanner, "_reanchor", recording)
+    run = walk("P1", "stairs", 25.0)
+    down = [dz for mode, dz in moves if mode == human.GAIT_MODES.index("stairs_down")]
+    assert len(down) >= 8  # the descent starts after about 10 s
+    assert max(down) < 0.05  # never one tread (0.17 m) up
+    assert not run["fall"].any()

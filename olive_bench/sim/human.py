@@ -38,6 +38,7 @@ from olive_bench.specs import SEGMENT_KINDS, UserSpec
 
 _SLOPE, _STAIRS, _COBBLES = (SEGMENT_KINDS.index(k) for k in ("slope", "stairs", "cobbles"))
 _STAIR_MODES = (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("stairs_down"))
+_STAIRS_DOWN = GAIT_MODES.index("stairs_down")
 PHASE_BINS = 50
 """Phase resolution of the user's learned torque patterns (bins per stride)."""
 MAX_PELVIS_VERTICAL_SPEED = 0.3
@@ -48,6 +49,13 @@ LOWERING_START = 0.7
 """Swing phase from which the body is lowered towards a lower landing (stairs and slopes down)."""
 DESCENT_AIM_SHORT_M = 0.0
 """Going down stairs the swing foot aims this far behind its foothold: the leg's momentum carries it on."""
+DESCENT_LOWER_FROM = 0.45
+"""Going down stairs the swing foot is carried over its tread by this fraction of the swing (from
+pre-swing to the planned strike), and lowered onto it after. When it was carried until 0.7 and lowered
+from 0.45, the foot, lagging its path, came down on the nosing of the tread above: with the re-anchoring
+at the foot's landing (``LATE_LANDING_UNTIL``) 8-26 of 27-29 such footfalls a minute were still re-planned
+one tread up for P2, P4, P5, P6 and HeavyTall; with this carry none are, for every user but Older (24 of
+27 either way: its foot is still 0.19 m above its tread at the planned strike)."""
 FOOTHOLD_MARGIN_M = 0.01
 """Clear flat surface a foothold needs beyond the foot's contact spheres, front and back (m)."""
 RESET_LEAD_S = 0.1
@@ -57,6 +65,13 @@ control period), so that the start pose and joint rates are those of walking at 
 the trailing leg's swing begins from its stance pose and rates. Without it the swing began from a zero
 pose at rest, 0.1 s after every reset the swing's clearance search raised P1's left knee set-point by
 0.47 rad in one control period, and the hip servo gave 378 Nm (a metabolic rate of 112 W/kg)."""
+LATE_LANDING_UNTIL = 0.25
+"""Going down stairs the foot is often still above its tread at the planned heel strike (on average 10 cm
+behind its foothold, P1, P5 and HeavyTall): it is re-anchored when it carries ``EARLY_STRIKE_LOAD_FRACTION``
+of body weight, up to this phase of its cycle, instead of at the planned strike. Re-anchored at the planned
+strike, 21-26 of 27-29 such footfalls a minute were moved onto the tread above (+0.16 m) for every user but
+P3 and Hemiparetic, each with a jump of the stance set-points of up to 0.9 rad of knee in one control
+period and hip torques of 300-800 Nm."""
 MAX_REANCHOR_M = 0.15
 """Largest correction of a footfall to where the foot really landed (m)."""
 REANCHOR_THRESHOLD_M = 0.01
@@ -425,6 +440,7 @@ class GaitPlanner:
         self._pitch = math.nan
         self._x_offset = 0.0
         self._swing = [None, None]
+        self._landing_due: list[Footfall | None] = [None, None]
         self._last_q = [_ZERO3, _ZERO3]
         self._rate_source = None
         self._ensure(0.0)
@@ -585,8 +601,9 @@ class GaitPlanner:
             z = z0 + (top - z0) * smooth5(s / 0.55) if s < 0.7 else top + (z1 - top) * smooth5((s - 0.7) / 0.28)
         else:  # descending: carry over the edge, then lower, aiming short of the tread's centre
             x1 -= DESCENT_AIM_SHORT_M
-            sx = smooth5(s / 0.7)
-            z = z0 + (top - z0) * smooth5(s / 0.3) if s < 0.45 else top + (z1 - top) * smooth5((s - 0.45) / 0.53)
+            lower = DESCENT_LOWER_FROM
+            sx = smooth5(s / lower)
+            z = z0 + (top - z0) * smooth5(s / 0.3) if s < lower else top + (z1 - top) * smooth5((s - lower) / (0.98 - lower))
         x = x0 + (x1 - x0) * sx
         p = pitch0 + (pitch1 - pitch0) * smooth5(s / 0.5)
         if s < 0.9:
@@ -698,11 +715,24 @@ class GaitPlanner:
             leg_i = [self._leg_index(tt, 0), self._leg_index(tt, 1)]
         if actual_ankle_x is not None:
             replanned = False
+            landed = EARLY_STRIKE_LOAD_FRACTION * self.total_mass_kg * GRAVITY_MPS2
             for side in (0, 1):
                 i = self._leg_index(tt, side) if replanned else leg_i[side]
-                if t < self.footfalls[i].t <= tt:
+                f = self.footfalls[i]
+                loaded = foot_loads is None or foot_loads[side] > landed
+                if t < f.t <= tt and f.mode == _STAIRS_DOWN and not loaded:
+                    self._landing_due[side] = f  # still above its tread: re-anchor it where it lands
+                    continue
+                due = self._landing_due[side] is f
+                if due:
+                    phase_now = (tt - f.t) / (self._next_same_side(i).t - f.t)
+                    if phase_now > LATE_LANDING_UNTIL:
+                        self._landing_due[side] = None
+                        continue
+                if t < f.t <= tt or (due and loaded):
+                    self._landing_due[side] = None
                     before = self._pelvis_x(tt)
-                    self._reanchor(i, float(actual_ankle_x[side]), 0.0)
+                    self._reanchor(i, float(actual_ankle_x[side]), phase_now if due else 0.0)
                     self._x_offset += before - self._pelvis_x(tt)  # no jump in the pelvis reference
                     replanned = True  # footfalls after i (and old ones) may have changed: look up again
             if replanned:
