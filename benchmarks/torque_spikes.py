@@ -1,0 +1,131 @@
+"""Where the simulated user's hip torque spikes: after a reset, in steady walking, and at re-planned footfalls.
+
+A diagnostic for work on the gait planner, not a check. Walks each user ``--seconds`` simulated seconds
+from a reset on each terrain under zero torque (one session, ``--seed``) and prints per run:
+
+* the start: the largest |human hip torque| (Nm) and metabolic rate (W/kg) in the first second;
+* steady walking, from 2 s on: the largest and the 99th-percentile |hip torque| (Nm, the larger leg),
+  the control steps with a hip torque above ``SPIKE_NM_PER_KG`` times body mass, the mean metabolic rate;
+* the pelvis guide's RMS vertical force over the run (% of body weight);
+* per gait mode, the footfalls re-anchored to where the foot was (``GaitPlanner._reanchor``): how many,
+  the mean of the foot's actual minus planned ankle position there (cm), and how many the re-anchoring
+  moved up by more than ``TREAD_UP_M`` (a stair tread: the footfall was re-planned on the tread above).
+
+    MUJOCO_GL=egl python benchmarks/torque_spikes.py --terrains stairs          # 9 users, 60 s each
+    MUJOCO_GL=egl python benchmarks/torque_spikes.py --users P1,P5 --terrains flat,course --seconds 20
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from olive_bench.gl_backend import choose_gl_backend  # imports no MuJoCo: choose the backend first
+
+choose_gl_backend()
+
+import numpy as np
+
+from olive_bench.sim.human import GAIT_MODES
+from olive_bench.sim.model import GRAVITY_MPS2
+from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
+from olive_bench.specs import terrain_names, user_names
+
+SPIKE_NM_PER_KG = 4.0
+"""Hip torque counted as a spike (Nm per kg of body mass; normative walking peaks are 0.5-1.2 Nm/kg)."""
+TREAD_UP_M = 0.05
+"""A re-anchoring that raises a footfall by more than this (m) moved it onto a higher surface."""
+START_S, STEADY_FROM_S = 1.0, 2.0
+
+
+def _names(text: str, valid: list[str], what: str) -> list[str]:
+    names = [n for n in text.split(",") if n] if text else list(valid)
+    for n in names:
+        if n not in valid:
+            raise SystemExit(f"unknown {what} {n!r}; valid choices: {', '.join(valid)}")
+    return names
+
+
+def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
+    """One zero-torque session of ``seconds`` from a reset; the figures listed in the module docstring."""
+    sim = ExoSimulator(user, terrain)
+    sim.reset(np.random.default_rng(seed))
+    planner = sim.planner
+    landings: list[tuple[int, float, float]] = []  # (gait mode, actual - planned ankle x (m), rise (m))
+    reanchor = planner._reanchor
+
+    def recording(i: int, actual_ankle_x: float, phase: float) -> None:
+        f = planner.footfalls[i]
+        planned_x = planner._stance_foot(f, phase, f.side)[0]
+        mode, z = f.mode, f.z
+        reanchor(i, actual_ankle_x, phase)
+        landings.append((mode, actual_ankle_x - planned_x, planner.footfalls[i].z - z))
+
+    planner._reanchor = recording  # this planner only
+    mass = float(sim.user.mass_kg)
+    n = round(seconds / CONTROL_PERIOD_S)
+    torque, metabolic, guide_z = np.empty(n), np.empty(n), np.empty(n)
+    falls = 0
+    for k in range(n):
+        out = sim.step(np.zeros(2))
+        torque[k] = np.abs(out.human_hip_torque).max()
+        metabolic[k] = out.metabolic_rate
+        guide_z[k] = out.guide_force[1]
+        if out.fall:
+            falls += 1
+            sim.reset(np.random.default_rng([seed, falls]))
+    start, steady = slice(0, round(START_S / CONTROL_PERIOD_S)), slice(round(STEADY_FROM_S / CONTROL_PERIOD_S), n)
+    modes = {}
+    for m, name in enumerate(GAIT_MODES):
+        rows = [(dx, dz) for mode, dx, dz in landings if mode == m]
+        if rows:
+            dx = np.array([r[0] for r in rows])
+            modes[name] = {"landings": len(rows), "mean_offset_cm": float(100 * dx.mean()),
+                           "moved_up": int(sum(r[1] > TREAD_UP_M for r in rows))}
+    return {
+        "user": user, "terrain": terrain, "mass_kg": mass, "falls": falls,
+        "start_max_torque_nm": float(torque[start].max()), "start_max_metabolic": float(metabolic[start].max()),
+        "steady_max_torque_nm": float(torque[steady].max()),
+        "steady_p99_torque_nm": float(np.percentile(torque[steady], 99)),
+        "spike_steps": int((torque[steady] > SPIKE_NM_PER_KG * mass).sum()),
+        "steady_mean_metabolic": float(metabolic[steady].mean()),
+        "guide_vertical_rms_pct_bw": float(100 * np.sqrt(np.mean(guide_z**2)) / (mass * GRAVITY_MPS2)),
+        "modes": modes,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--users", default="", help="comma-separated users (default all nine)")
+    ap.add_argument("--terrains", default="", help="comma-separated terrains (default all five)")
+    ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per run (default 60)")
+    ap.add_argument("--seed", type=int, default=0, help="session seed (default 0)")
+    ap.add_argument("--json", type=Path, help="also write every run's figures here")
+    args = ap.parse_args(argv)
+    if args.seconds <= STEADY_FROM_S:
+        ap.error(f"--seconds must exceed {STEADY_FROM_S:g} (steady walking is read from {STEADY_FROM_S:g} s on)")
+    users = _names(args.users, list(user_names()), "user")
+    terrains = _names(args.terrains, list(terrain_names()), "terrain")
+    print(f"zero torque, {args.seconds:g} s per run from a reset, seed {args.seed}; spikes: |hip torque| > "
+          f"{SPIKE_NM_PER_KG:g} Nm/kg from {STEADY_FROM_S:g} s on; 'up': footfalls re-anchored > {100 * TREAD_UP_M:g} cm higher")
+    print(f"{'user':12s} {'terrain':8s} {'start max Nm':>12s} {'W/kg':>6s} {'max Nm':>7s} {'p99 Nm':>7s} {'spikes':>6s} "
+          f"{'W/kg':>5s} {'guide %BW':>9s} falls  re-anchored footfalls per mode (n, mean offset cm, up)")
+    runs = []
+    for terrain in terrains:
+        for user in users:
+            r = measure(user, terrain, args.seconds, args.seed)
+            runs.append(r)
+            modes = "; ".join(f"{m} {v['landings']}, {v['mean_offset_cm']:+.1f}, {v['moved_up']}" for m, v in r["modes"].items())
+            print(f"{user:12s} {terrain:8s} {r['start_max_torque_nm']:12.0f} {r['start_max_metabolic']:6.1f} "
+                  f"{r['steady_max_torque_nm']:7.0f} {r['steady_p99_torque_nm']:7.0f} {r['spike_steps']:6d} "
+                  f"{r['steady_mean_metabolic']:5.2f} {r['guide_vertical_rms_pct_bw']:9.1f} {r['falls']:5d}  {modes}", flush=True)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"arguments": vars(args) | {"json": str(args.json)}, "runs": runs}, indent=1))
+        print(f"figures written to {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
