@@ -66,12 +66,12 @@ the trailing leg's swing begins from its stance pose and rates. Without it the s
 pose at rest, 0.1 s after every reset the swing's clearance search raised P1's left knee set-point by
 0.47 rad in one control period, and the hip servo gave 378 Nm (a metabolic rate of 112 W/kg)."""
 LATE_LANDING_UNTIL = 0.25
-"""Going down stairs the foot is often still above its tread at the planned heel strike (on average 10 cm
-behind its foothold, P1, P5 and HeavyTall): it is re-anchored when it carries ``EARLY_STRIKE_LOAD_FRACTION``
-of body weight, up to this phase of its cycle, instead of at the planned strike. Re-anchored at the planned
-strike, 21-26 of 27-29 such footfalls a minute were moved onto the tread above (+0.16 m) for every user but
-P3 and Hemiparetic, each with a jump of the stance set-points of up to 0.9 rad of knee in one control
-period and hip torques of 300-800 Nm."""
+"""Going down stairs the foot is often still above its tread at the planned heel strike (9-12 cm behind its
+foothold on average, every user, ``benchmarks/torque_spikes.py`` on d64f848): it is re-anchored when it
+carries ``EARLY_STRIKE_LOAD_FRACTION`` of body weight, up to this phase of its cycle, instead of at the
+planned strike. Re-anchored at the planned strike, 14-28 of the 18-31 such footfalls of a minute were moved
+onto the tread above (+0.16 m), each with a jump of the stance set-points of up to 0.9 rad of knee in one
+control period and hip torques of 300-1700 Nm."""
 MAX_REANCHOR_M = 0.15
 """Largest correction of a footfall to where the foot really landed (m)."""
 REANCHOR_THRESHOLD_M = 0.01
@@ -702,7 +702,8 @@ class GaitPlanner:
         ``actual_ankle_x`` (2,) (m), where the ankles really are: a foot that lands away from its plan
         moves the plan (people place their next step from where their foot is, not where it was meant
         to be). ``foot_loads`` (2,) (N), each foot's ground contact force: a swing foot loaded early in
-        terminal swing ends its step now (``EARLY_STRIKE_LOAD_FRACTION``).
+        terminal swing ends its step now (``EARLY_STRIKE_LOAD_FRACTION``), and a foot going down stairs
+        that is not yet loaded at its planned strike is re-anchored when it is (``LATE_LANDING_UNTIL``).
 
         Per-leg values are Python floats until the returned ``GaitTargets`` is built: this runs every
         control step, and scalar arithmetic on two legs is much cheaper than NumPy calls on (2,) arrays.
