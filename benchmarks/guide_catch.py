@@ -32,7 +32,8 @@ from olive_bench.specs import terrain_names, user_names
 GRAVITY = 9.81
 
 
-def _names(text: str, valid: list[str], what: str) -> list[str]:
+def comma_names(text: str, valid: list[str], what: str) -> list[str]:
+    """The names in the comma-separated ``text`` (all of ``valid`` if empty); exits naming the valid choices."""
     names = [n for n in text.split(",") if n] if text else list(valid)
     for n in names:
         if n not in valid:
@@ -94,8 +95,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.seeds < 1 or args.seconds <= 0:
         raise SystemExit("--seeds must be at least 1 and --seconds positive")
-    users = _names(args.users, list(user_names()), "user")
-    terrains = _names(args.terrains, list(terrain_names()), "terrain")
+    users = comma_names(args.users, list(user_names()), "user")
+    terrains = comma_names(args.terrains, list(terrain_names()), "terrain")
     with_catch = {t: 0 for t in terrains}
     slowest = {t: (math.inf, "") for t in terrains}
     for terrain in terrains:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from olive_bench.gl_backend import choose_gl_backend  # imports no MuJoCo: choose the backend first
@@ -32,19 +33,14 @@ from olive_bench.sim.model import GRAVITY_MPS2
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
 from olive_bench.specs import terrain_names, user_names
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from guide_catch import comma_names
+
 SPIKE_NM_PER_KG = 4.0
 """Hip torque counted as a spike (Nm per kg of body mass; normative walking peaks are 0.5-1.2 Nm/kg)."""
 TREAD_UP_M = 0.05
 """A re-anchoring that raises a footfall by more than this (m) moved it onto a higher surface."""
 START_S, STEADY_FROM_S = 1.0, 2.0
-
-
-def _names(text: str, valid: list[str], what: str) -> list[str]:
-    names = [n for n in text.split(",") if n] if text else list(valid)
-    for n in names:
-        if n not in valid:
-            raise SystemExit(f"unknown {what} {n!r}; valid choices: {', '.join(valid)}")
-    return names
 
 
 def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
@@ -105,8 +101,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.seconds <= STEADY_FROM_S:
         ap.error(f"--seconds must exceed {STEADY_FROM_S:g} (steady walking is read from {STEADY_FROM_S:g} s on)")
-    users = _names(args.users, list(user_names()), "user")
-    terrains = _names(args.terrains, list(terrain_names()), "terrain")
+    users = comma_names(args.users, list(user_names()), "user")
+    terrains = comma_names(args.terrains, list(terrain_names()), "terrain")
     print(f"zero torque, {args.seconds:g} s per run from a reset, seed {args.seed}; spikes: |hip torque| > "
           f"{SPIKE_NM_PER_KG:g} Nm/kg from {STEADY_FROM_S:g} s on; 'up': footfalls re-anchored > {100 * TREAD_UP_M:g} cm higher")
     print(f"{'user':12s} {'terrain':8s} {'start max Nm':>12s} {'W/kg':>6s} {'max Nm':>7s} {'p99 Nm':>7s} {'spikes':>6s} "
