@@ -301,6 +301,8 @@ class GaitPlanner:
     def __init__(self, user: UserSpec, dims: BodyDims, terrain: Terrain, total_mass_kg: float) -> None:
         self.user, self.dims, self.terrain = user, dims, terrain
         self.total_mass_kg = total_mass_kg
+        self._landed_n = EARLY_STRIKE_LOAD_FRACTION * total_mass_kg * GRAVITY_MPS2
+        """A foot carrying more than this (N) has landed (``_strike_early``, ``LATE_LANDING_UNTIL``)."""
         self.early_strikes = 0
         """Steps ended early by a swing foot's landing (``EARLY_STRIKE_LOAD_FRACTION``), since construction."""
         g = user.gait
@@ -659,9 +661,8 @@ class GaitPlanner:
     def _strike_early(self, tt: float, leg_i: list[int], foot_loads: Sequence[float]) -> bool:
         """Move the planned strike of a swing foot loaded in terminal swing to gait-clock time ``tt``;
         True if the plan changed (the re-anchoring in ``targets`` then moves the foothold to the foot)."""
-        threshold = EARLY_STRIKE_LOAD_FRACTION * self.total_mass_kg * GRAVITY_MPS2
         for side in (0, 1):
-            if foot_loads[side] <= threshold:
+            if foot_loads[side] <= self._landed_n:
                 continue
             i = leg_i[side]
             f = self.footfalls[i]
@@ -716,11 +717,10 @@ class GaitPlanner:
             leg_i = [self._leg_index(tt, 0), self._leg_index(tt, 1)]
         if actual_ankle_x is not None:
             replanned = False
-            landed = EARLY_STRIKE_LOAD_FRACTION * self.total_mass_kg * GRAVITY_MPS2
             for side in (0, 1):
                 i = self._leg_index(tt, side) if replanned else leg_i[side]
                 f = self.footfalls[i]
-                loaded = foot_loads is None or foot_loads[side] > landed
+                loaded = foot_loads is None or foot_loads[side] > self._landed_n
                 if t < f.t <= tt and f.mode == _STAIRS_DOWN and not loaded:
                     self._landing_due[side] = f  # still above its tread: re-anchor it where it lands
                     continue
