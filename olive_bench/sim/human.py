@@ -186,6 +186,14 @@ _HIP_OVERSHOOT_RAD = np.radians(3.0)
 """Late-swing hip flexion beyond the landing angle."""
 _SWING_START_RATE = (4.0, 6.0, 2.0)
 """Largest joint rates (rad/s, hip, knee, ankle) carried from stance into the swing path."""
+LANDING_BLEND_S = 0.04
+"""Time constant (s) over which a landing leg's set-points pass from the swing path's last set-points to
+the stance pose. At the planned strike the stance pose (inverse kinematics from the pelvis reference)
+differs from where the joint-space swing path ended (P1 on flat ground: hip +2.5 deg, knee +6.8 deg), and
+a jump in one 10 ms period made the hip servo's rate term spike and the landed foot lift off again: on
+flat ground (zero torque, 30 s) within 100 ms of 238 of the nine users' 490 landings, 136 of 464 with the
+blend (P1 34 to 0 of 54; P6 1 to 32 of 55). The offset at landing decays exponentially. Not on stair
+treads: a stair swing is placed by the same inverse kinematics as the stance that follows."""
 _ANKLE_SWING_RAD = np.radians(8.0)
 """Ankle dorsiflexion at mid-swing for toe clearance."""
 _ANKLE_PUSH_OFF_RAD = np.radians(-15.0)
@@ -345,6 +353,8 @@ class GaitPlanner:
         self._swing: list[SwingPath | None] = [None, None]
         self._last_q: list[tuple[float, float, float]] = [_ZERO3, _ZERO3]
         """Joint set-points (rad) of the previous control step, per side."""
+        self._landing_offset: list[_Joints] = [_ZERO3, _ZERO3]
+        """Per side, what is left of the landing's set-point offset (rad; ``LANDING_BLEND_S``)."""
         self._rate_source: tuple[list[_Joints], tuple[_Joints, ...], float] | None = None
         """The last two set-points (2, 3) (rad) and the gait-clock time (s) between them, for _last_rates."""
 
@@ -444,6 +454,7 @@ class GaitPlanner:
         self._swing = [None, None]
         self._landing_due: list[Footfall | None] = [None, None]
         self._last_q = [_ZERO3, _ZERO3]
+        self._landing_offset = [_ZERO3, _ZERO3]
         self._rate_source = None
         self._ensure(0.0)
         # follow the plan for the last RESET_LEAD_S before the start: the leg about to swing (the left,
@@ -798,7 +809,8 @@ class GaitPlanner:
         for side in (0, 1):
             ft = feet[side]
             if ft is not None and phase[side] < self._preswing_start:
-                q[side] = self._ik(hip, (ft[0], ft[1]), ft[2], pitch_ref)
+                q[side] = self._blend_landing(side, self._ik(hip, (ft[0], ft[1]), ft[2], pitch_ref),
+                                              legs[side][0].mode, dt_real)
                 self._swing[side] = None
             else:
                 f, nxt = legs[side]
@@ -831,6 +843,18 @@ class GaitPlanner:
         self._prev_pelvis = list(pelvis)
         return GaitTargets(pelvis, dp, q_out, dq, (phase[0] % 1.0, phase[1] % 1.0), (stance[0], stance[1]),
                            (mode[0], mode[1]), (strike[0], strike[1]), (share[0], share[1]), (cop[0], cop[1]))
+
+    def _blend_landing(self, side: int, stance: _Joints, mode: int, dt_real: float) -> _Joints:
+        """The stance set-points ``stance`` (rad) of leg ``side`` plus what is left of its landing offset:
+        at the first stance step after a joint-space swing the offset is the swing's last set-point minus
+        the stance pose, then it decays with ``LANDING_BLEND_S`` (``dt_real``: the control period, s)."""
+        if self._swing[side] is not None:  # the leg lands in this control step
+            off = _ZERO3 if mode in _STAIR_MODES else tuple(a - b for a, b in zip(self._last_q[side], stance))
+        else:
+            decay = math.exp(-dt_real / LANDING_BLEND_S)
+            off = tuple(o * decay for o in self._landing_offset[side])
+        self._landing_offset[side] = off  # type: ignore[assignment]
+        return tuple(a + o for a, o in zip(stance, off))  # type: ignore[return-value]
 
     def _last_rates(self, side: int) -> tuple[float, float, float]:
         """Rates of ``side``'s set-points over the last control step (rad per gait-clock second), clipped
