@@ -262,3 +262,26 @@ def test_a_foot_going_down_stairs_lands_on_its_own_tread(monkeypatch) -> None:
     assert len(down) >= 8  # the descent starts after about 10 s
     assert max(down) < 0.05  # never one tread (0.17 m) up
     assert not run["fall"].any()
+
+
+@pytest.mark.parametrize("user", ["P1", "P5"])
+def test_a_landed_foot_stays_on_the_ground(user: str) -> None:
+    """After a landing (the foot's contact force above 20 N after at least 100 ms in the air) the foot
+    stays loaded for the next 100 ms: the stance set-points take over from the swing's last set-points
+    over ``LANDING_BLEND_S``. When they jumped in one control period, P1's foot lifted off again after
+    34 of 54 landings and P5's after 26 of 54 (zero torque, 30 s, seed 0, on 3959096)."""
+    sim = ExoSimulator(user, "flat")
+    sim.reset(np.random.default_rng(0))
+    loaded = np.empty((2000, 2), dtype=bool)
+    for k in range(len(loaded)):
+        out = sim.step(np.zeros(2))
+        assert not out.fall
+        loaded[k] = np.asarray(sim._foot_loads(sim.data)) > 20.0
+    landings = lifted = 0
+    for side in (0, 1):
+        for k in range(210, len(loaded) - 10):
+            if loaded[k, side] and not loaded[k - 10:k, side].any():
+                landings += 1
+                lifted += not loaded[k:k + 10, side].all()
+    assert landings >= 30  # about 20 s of walking, two feet
+    assert lifted <= 0.1 * landings
