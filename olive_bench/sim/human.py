@@ -191,9 +191,12 @@ LANDING_BLEND_S = 0.04
 the stance pose. At the planned strike the stance pose (inverse kinematics from the pelvis reference)
 differs from where the joint-space swing path ended (P1 on flat ground: hip +2.5 deg, knee +6.8 deg), and
 a jump in one 10 ms period made the hip servo's rate term spike and the landed foot lift off again: on
-flat ground (zero torque, 30 s) within 100 ms of 238 of the nine users' 490 landings, 136 of 464 with the
-blend (P1 34 to 0 of 54; P6 1 to 32 of 55). The offset at landing decays exponentially. Not on stair
-treads: a stair swing is placed by the same inverse kinematics as the stance that follows."""
+flat ground (zero torque, 30 s) within 100 ms of 238 of the nine users' 490 landings, 120 of 487 with the
+blend (P1 34 to 0 of 54, P3 43 to 0, P5 26 to 0; HeavyTall 44 of 50 to 49 of 49). The offset at landing
+decays exponentially. Only for a foot that has already touched down (more than a fifth of body weight):
+blending a foot still in the air at its planned strike held it up, and P6 (which lands 1-6 % of a cycle
+late) lifted off again after 32 of 55 landings instead of 1 and stalled under one sweep profile. Not on
+stair treads: a stair swing is placed by the same inverse kinematics as the stance that follows."""
 _ANKLE_SWING_RAD = np.radians(8.0)
 """Ankle dorsiflexion at mid-swing for toe clearance."""
 _ANKLE_PUSH_OFF_RAD = np.radians(-15.0)
@@ -809,8 +812,9 @@ class GaitPlanner:
         for side in (0, 1):
             ft = feet[side]
             if ft is not None and phase[side] < self._preswing_start:
+                loaded = foot_loads is None or foot_loads[side] > self._landed_n
                 q[side] = self._blend_landing(side, self._ik(hip, (ft[0], ft[1]), ft[2], pitch_ref),
-                                              legs[side][0].mode, dt_real)
+                                              legs[side][0].mode, loaded, dt_real)
                 self._swing[side] = None
             else:
                 f, nxt = legs[side]
@@ -844,12 +848,15 @@ class GaitPlanner:
         return GaitTargets(pelvis, dp, q_out, dq, (phase[0] % 1.0, phase[1] % 1.0), (stance[0], stance[1]),
                            (mode[0], mode[1]), (strike[0], strike[1]), (share[0], share[1]), (cop[0], cop[1]))
 
-    def _blend_landing(self, side: int, stance: _Joints, mode: int, dt_real: float) -> _Joints:
+    def _blend_landing(self, side: int, stance: _Joints, mode: int, loaded: bool, dt_real: float) -> _Joints:
         """The stance set-points ``stance`` (rad) of leg ``side`` plus what is left of its landing offset:
-        at the first stance step after a joint-space swing the offset is the swing's last set-point minus
-        the stance pose, then it decays with ``LANDING_BLEND_S`` (``dt_real``: the control period, s)."""
-        if self._swing[side] is not None:  # the leg lands in this control step
-            off = _ZERO3 if mode in _STAIR_MODES else tuple(a - b for a, b in zip(self._last_q[side], stance))
+        at the first stance step after a joint-space swing, if the foot is already ``loaded`` (it touched
+        down before its planned strike), the offset is the swing's last set-point minus the stance pose,
+        then it decays with ``LANDING_BLEND_S`` (``dt_real``: the control period, s). A foot still in the
+        air at its planned strike gets the stance pose at once, which reaches for the ground."""
+        if self._swing[side] is not None:  # the leg's planned stance starts in this control step
+            blend = loaded and mode not in _STAIR_MODES
+            off = tuple(a - b for a, b in zip(self._last_q[side], stance)) if blend else _ZERO3
         else:
             decay = math.exp(-dt_real / LANDING_BLEND_S)
             off = tuple(o * decay for o in self._landing_offset[side])
