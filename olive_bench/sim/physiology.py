@@ -49,13 +49,16 @@ FATIGUE_CAPACITY_SHARE = 0.5
 """Share of fatigue that lowers torque capacity (the rest shows only in EMG amplitude)."""
 FATIGUE_RECOVERY_PER_S = 1.0 / 1800.0
 """Relative recovery rate of fatigue (1/s)."""
-METABOLIC_SCALE = 0.2
+METABOLIC_SCALE = 0.25
 """Calibration of the muscle terms: the joint-level model above, driven by the simulated user's
-tracking torques, overstates muscle work about five-fold (reflexive corrections do positive and
+tracking torques, overstates muscle work about four-fold (reflexive corrections do positive and
 negative work that real muscles partly store elastically). The scale brings unassisted level
 walking of the reference user P1 at 1.25 m/s to about 3.5 W/kg gross (DOMAIN.md section 5;
-measured 3.2-4.0 W/kg in the literature). It scales every muscle term alike, so relative effort
-changes are those of the model. Measured by benchmarks/validate_sim.py."""
+measured 3.2-4.0 W/kg in the literature). It scales every muscle term alike, so relative changes of
+net effort are those of the model. Measured by benchmarks/validate_sim.py (section 3's zero run). It
+was 0.2 until the landing blend (``human.LANDING_BLEND_S``) removed the set-point jumps at landing,
+whose torque spikes the cubic activation cost had counted: P1's walk then measured 3.02 W/kg gross at
+0.2, against 3.39 before."""
 ACTIVATION_CAP = 1.5
 """Upper bound of a joint's activation (agonist plus co-contraction) relative to its capacity."""
 ACTIVATION_EXPONENT = 3.0
