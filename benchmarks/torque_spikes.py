@@ -7,6 +7,8 @@ from a reset on each terrain under zero torque (one session, ``--seed``) and pri
 * steady walking, from 2 s on: the largest and the 99th-percentile |hip torque| (Nm, the larger leg),
   the control steps with a hip torque above ``SPIKE_NM_PER_KG`` times body mass, the mean metabolic rate;
 * the pelvis guide's RMS vertical force over the run (% of body weight);
+* landings (a foot's contact force above ``LANDED_N`` after at least ``AIRBORNE_S`` in the air, from 2 s
+  on) and how many of them lifted off again (below ``LANDED_N``) within ``RELIFT_S``;
 * per gait mode, the footfalls re-anchored to where the foot was (``GaitPlanner._reanchor``): how many,
   the mean of the foot's actual minus planned ankle position there (cm), and how many the re-anchoring
   moved up by more than ``TREAD_UP_M`` (a stair tread: the footfall was re-planned on the tread above).
@@ -41,6 +43,24 @@ SPIKE_NM_PER_KG = 4.0
 TREAD_UP_M = 0.05
 """A re-anchoring that raises a footfall by more than this (m) moved it onto a higher surface."""
 START_S, STEADY_FROM_S = 1.0, 2.0
+LANDED_N, AIRBORNE_S, RELIFT_S = 20.0, 0.1, 0.1
+"""A foot is on the ground above ``LANDED_N`` (N, the gait lab's contact threshold, as in
+``olive_bench.sim.gait_events``); a landing follows at least ``AIRBORNE_S`` (s) in the air, and it
+'lifted off again' if the force falls below the threshold within ``RELIFT_S`` (s)."""
+
+
+def landings_and_relifts(loaded: np.ndarray, first: int) -> tuple[int, int]:
+    """Landings from control step ``first`` on in the (T, 2) bool array ``loaded``, and how many lifted
+    off again within ``RELIFT_S``."""
+    air, hold = round(AIRBORNE_S / CONTROL_PERIOD_S), round(RELIFT_S / CONTROL_PERIOD_S)
+    landings = relifted = 0
+    for side in (0, 1):
+        col = loaded[:, side]
+        for k in range(max(first, air), len(col) - hold):
+            if col[k] and not col[k - air:k].any():
+                landings += 1
+                relifted += not col[k:k + hold].all()
+    return landings, relifted
 
 
 def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
@@ -62,9 +82,11 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
     mass = float(sim.user.mass_kg)
     n = round(seconds / CONTROL_PERIOD_S)
     torque, metabolic, guide_z = np.empty(n), np.empty(n), np.empty(n)
+    loaded = np.zeros((n, 2), dtype=bool)
     falls = 0
     for k in range(n):
         out = sim.step(np.zeros(2))
+        loaded[k] = np.asarray(sim._foot_loads(sim.data)) > LANDED_N
         torque[k] = np.abs(out.human_hip_torque).max()
         metabolic[k] = out.metabolic_rate
         guide_z[k] = out.guide_force[1]
@@ -72,6 +94,7 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
             falls += 1
             sim.reset(np.random.default_rng([seed, falls]))
     start, steady = slice(0, round(START_S / CONTROL_PERIOD_S)), slice(round(STEADY_FROM_S / CONTROL_PERIOD_S), n)
+    n_landings, relifted = landings_and_relifts(loaded, steady.start)
     modes = {}
     for m, name in enumerate(GAIT_MODES):
         rows = [(dx, dz) for mode, dx, dz in landings if mode == m]
@@ -87,6 +110,7 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
         "spike_steps": int((torque[steady] > SPIKE_NM_PER_KG * mass).sum()),
         "steady_mean_metabolic": float(metabolic[steady].mean()),
         "guide_vertical_rms_pct_bw": float(100 * np.sqrt(np.mean(guide_z**2)) / (mass * GRAVITY_MPS2)),
+        "landings": n_landings, "relifted": relifted,
         "modes": modes,
     }
 
@@ -106,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"zero torque, {args.seconds:g} s per run from a reset, seed {args.seed}; spikes: |hip torque| > "
           f"{SPIKE_NM_PER_KG:g} Nm/kg from {STEADY_FROM_S:g} s on; 'up': footfalls re-anchored > {100 * TREAD_UP_M:g} cm higher")
     print(f"{'user':12s} {'terrain':8s} {'start max Nm':>12s} {'W/kg':>6s} {'max Nm':>7s} {'p99 Nm':>7s} {'spikes':>6s} "
-          f"{'W/kg':>5s} {'guide %BW':>9s} falls  re-anchored footfalls per mode (n, mean offset cm, up)")
+          f"{'W/kg':>5s} {'guide %BW':>9s} {'landings':>8s} {'relifted':>8s} falls  re-anchored footfalls per mode (n, mean offset cm, up)")
     runs = []
     for terrain in terrains:
         for user in users:
@@ -115,7 +139,8 @@ def main(argv: list[str] | None = None) -> int:
             modes = "; ".join(f"{m} {v['landings']}, {v['mean_offset_cm']:+.1f}, {v['moved_up']}" for m, v in r["modes"].items())
             print(f"{user:12s} {terrain:8s} {r['start_max_torque_nm']:12.0f} {r['start_max_metabolic']:6.1f} "
                   f"{r['steady_max_torque_nm']:7.0f} {r['steady_p99_torque_nm']:7.0f} {r['spike_steps']:6d} "
-                  f"{r['steady_mean_metabolic']:5.2f} {r['guide_vertical_rms_pct_bw']:9.1f} {r['falls']:5d}  {modes}", flush=True)
+                  f"{r['steady_mean_metabolic']:5.2f} {r['guide_vertical_rms_pct_bw']:9.1f} {r['landings']:8d} "
+                  f"{r['relifted']:8d} {r['falls']:5d}  {modes}", flush=True)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"arguments": vars(args) | {"json": str(args.json)}, "runs": runs}, indent=1))
