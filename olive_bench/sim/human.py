@@ -191,9 +191,9 @@ LANDING_BLEND_S = 0.04
 the stance pose. At the planned strike the stance pose (inverse kinematics from the pelvis reference)
 differs from where the joint-space swing path ended (P1 on flat ground: hip +2.5 deg, knee +6.8 deg), and
 a jump in one 10 ms period made the hip servo's rate term spike and the landed foot lift off again: on
-flat ground (zero torque, 30 s) within 100 ms of 238 of the nine users' 490 landings, 120 of 487 with the
-blend (P1 34 to 0 of 54, P3 43 to 0, P5 26 to 0; HeavyTall 44 of 50 to 49 of 49). The offset at landing
-decays exponentially. Only for a foot that has already touched down (more than a fifth of body weight):
+flat ground (zero torque, 60 s each, ``benchmarks/torque_spikes.py``) within 100 ms of 463 of the nine
+users' 1,022 landings, 239 of 1,016 with the blend (P1 66 of 114 to 0, P3 89 to 0, P5 61 to 0; P2 29 to
+50, HeavyTall 86 of 103 to 101). The offset at landing decays exponentially. Only for a foot that has already touched down (more than a fifth of body weight):
 blending a foot still in the air at its planned strike held it up, and P6 (which lands 1-6 % of a cycle
 late) lifted off again after 32 of 55 landings instead of 1 and stalled under one sweep profile. Not on
 stair treads: a stair swing is placed by the same inverse kinematics as the stance that follows."""
