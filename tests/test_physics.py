@@ -268,8 +268,8 @@ def test_a_foot_going_down_stairs_lands_on_its_own_tread(monkeypatch) -> None:
 def test_a_landed_foot_stays_on_the_ground(user: str) -> None:
     """After a landing (the foot's contact force above 20 N after at least 100 ms in the air) the foot
     stays loaded for the next 100 ms: the stance set-points take over from the swing's last set-points
-    over ``LANDING_BLEND_S``. When they jumped in one control period, P1's foot lifted off again after
-    34 of 54 landings and P5's after 26 of 54 (zero torque, 30 s, seed 0, on 3959096)."""
+    over ``LANDING_BLEND_S``. When they jumped in one control period (3959096), P1's foot lifted off
+    again after 21 of the 34 landings this test counts and P5's after 16 of 34; with the blend none."""
     sim = ExoSimulator(user, "flat")
     sim.reset(np.random.default_rng(0))
     loaded = np.empty((2000, 2), dtype=bool)
