@@ -193,10 +193,11 @@ differs from where the joint-space swing path ended (P1 on flat ground: hip +2.5
 a jump in one 10 ms period made the hip servo's rate term spike and the landed foot lift off again: on
 flat ground (zero torque, 60 s each, ``benchmarks/torque_spikes.py``) within 100 ms of 463 of the nine
 users' 1,022 landings, 239 of 1,016 with the blend (P1 66 of 114 to 0, P3 89 to 0, P5 61 to 0; P2 29 to
-50, HeavyTall 86 of 103 to 101). The offset at landing decays exponentially. Only for a foot that has already touched down (more than a fifth of body weight):
-blending a foot still in the air at its planned strike held it up, and P6 (which lands 1-6 % of a cycle
-late) lifted off again after 32 of 55 landings instead of 1 and stalled under one sweep profile. Not on
-stair treads: a stair swing is placed by the same inverse kinematics as the stance that follows."""
+50, HeavyTall 86 of 103 to 101). The offset at landing decays exponentially. Only for a foot that has
+already touched down (``GaitPlanner._loaded``): blending a foot still in the air at its planned strike
+held it up, and P6 (which lands 1-6 % of a cycle late) lifted off again after 32 of 55 landings instead
+of 1 in 30 s and stalled under one sweep profile. Not on stair treads: a stair swing is placed by the
+same inverse kinematics as the stance that follows."""
 _ANKLE_SWING_RAD = np.radians(8.0)
 """Ankle dorsiflexion at mid-swing for toe clearance."""
 _ANKLE_PUSH_OFF_RAD = np.radians(-15.0)
@@ -734,7 +735,7 @@ class GaitPlanner:
             for side in (0, 1):
                 i = self._leg_index(tt, side) if replanned else leg_i[side]
                 f = self.footfalls[i]
-                loaded = foot_loads is None or foot_loads[side] > self._landed_n
+                loaded = self._loaded(foot_loads, side)
                 if t < f.t <= tt and f.mode == _STAIRS_DOWN and not loaded:
                     self._landing_due[side] = f  # still above its tread: re-anchor it where it lands
                     continue
@@ -812,9 +813,8 @@ class GaitPlanner:
         for side in (0, 1):
             ft = feet[side]
             if ft is not None and phase[side] < self._preswing_start:
-                loaded = foot_loads is None or foot_loads[side] > self._landed_n
                 q[side] = self._blend_landing(side, self._ik(hip, (ft[0], ft[1]), ft[2], pitch_ref),
-                                              legs[side][0].mode, loaded, dt_real)
+                                              legs[side][0].mode, self._loaded(foot_loads, side), dt_real)
                 self._swing[side] = None
             else:
                 f, nxt = legs[side]
@@ -847,6 +847,10 @@ class GaitPlanner:
         self._prev_pelvis = list(pelvis)
         return GaitTargets(pelvis, dp, q_out, dq, (phase[0] % 1.0, phase[1] % 1.0), (stance[0], stance[1]),
                            (mode[0], mode[1]), (strike[0], strike[1]), (share[0], share[1]), (cop[0], cop[1]))
+
+    def _loaded(self, foot_loads: Sequence[float] | None, side: int) -> bool:
+        """Whether foot ``side`` carries more than ``_landed_n`` (N); True where no loads are given."""
+        return foot_loads is None or foot_loads[side] > self._landed_n
 
     def _blend_landing(self, side: int, stance: _Joints, mode: int, loaded: bool, dt_real: float) -> _Joints:
         """The stance set-points ``stance`` (rad) of leg ``side`` plus what is left of its landing offset:
