@@ -7,8 +7,8 @@ from a reset on each terrain under zero torque (one session, ``--seed``) and pri
 * steady walking, from 2 s on: the largest and the 99th-percentile |hip torque| (Nm, the larger leg),
   the control steps with a hip torque above ``SPIKE_NM_PER_KG`` times body mass, the mean metabolic rate;
 * the pelvis guide's RMS vertical force over the run (% of body weight);
-* landings (a foot's contact force above ``LANDED_N`` after at least ``AIRBORNE_S`` in the air, from 2 s
-  on) and how many of them lifted off again (below ``LANDED_N``) within ``RELIFT_S``;
+* landings (a foot's contact force above ``CONTACT_THRESHOLD_N`` after at least ``AIRBORNE_S`` in the air,
+  from 2 s on) and how many of them lifted off again (below the threshold) within ``RELIFT_S``;
 * per gait mode, the footfalls re-anchored to where the foot was (``GaitPlanner._reanchor``): how many,
   the mean of the foot's actual minus planned ankle position there (cm), and how many the re-anchoring
   moved up by more than ``TREAD_UP_M`` (a stair tread: the footfall was re-planned on the tread above).
@@ -30,6 +30,7 @@ choose_gl_backend()
 
 import numpy as np
 
+from olive_bench.sim.gait_events import CONTACT_THRESHOLD_N, landings_and_relifts
 from olive_bench.sim.human import GAIT_MODES
 from olive_bench.sim.model import GRAVITY_MPS2
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
@@ -43,24 +44,9 @@ SPIKE_NM_PER_KG = 4.0
 TREAD_UP_M = 0.05
 """A re-anchoring that raises a footfall by more than this (m) moved it onto a higher surface."""
 START_S, STEADY_FROM_S = 1.0, 2.0
-LANDED_N, AIRBORNE_S, RELIFT_S = 20.0, 0.1, 0.1
-"""A foot is on the ground above ``LANDED_N`` (N, the gait lab's contact threshold, as in
-``olive_bench.sim.gait_events``); a landing follows at least ``AIRBORNE_S`` (s) in the air, and it
-'lifted off again' if the force falls below the threshold within ``RELIFT_S`` (s)."""
-
-
-def landings_and_relifts(loaded: np.ndarray, first: int) -> tuple[int, int]:
-    """Landings from control step ``first`` on in the (T, 2) bool array ``loaded``, and how many lifted
-    off again within ``RELIFT_S``."""
-    air, hold = round(AIRBORNE_S / CONTROL_PERIOD_S), round(RELIFT_S / CONTROL_PERIOD_S)
-    landings = relifted = 0
-    for side in (0, 1):
-        col = loaded[:, side]
-        for k in range(max(first, air), len(col) - hold):
-            if col[k] and not col[k - air:k].any():
-                landings += 1
-                relifted += not col[k:k + hold].all()
-    return landings, relifted
+AIRBORNE_S, RELIFT_S = 0.1, 0.1
+"""A landing follows at least ``AIRBORNE_S`` (s) with the foot's force below ``CONTACT_THRESHOLD_N``, and
+it 'lifted off again' if the force falls below the threshold within ``RELIFT_S`` (s)."""
 
 
 def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
@@ -86,7 +72,7 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
     falls = 0
     for k in range(n):
         out = sim.step(np.zeros(2))
-        loaded[k] = np.asarray(sim._foot_loads(sim.data)) > LANDED_N
+        loaded[k] = np.asarray(sim._foot_loads(sim.data)) > CONTACT_THRESHOLD_N
         torque[k] = np.abs(out.human_hip_torque).max()
         metabolic[k] = out.metabolic_rate
         guide_z[k] = out.guide_force[1]
@@ -94,7 +80,8 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
             falls += 1
             sim.reset(np.random.default_rng([seed, falls]))
     start, steady = slice(0, round(START_S / CONTROL_PERIOD_S)), slice(round(STEADY_FROM_S / CONTROL_PERIOD_S), n)
-    n_landings, relifted = landings_and_relifts(loaded, steady.start)
+    n_landings, relifted = landings_and_relifts(loaded, steady.start, round(AIRBORNE_S / CONTROL_PERIOD_S),
+                                                round(RELIFT_S / CONTROL_PERIOD_S))
     modes = {}
     for m, name in enumerate(GAIT_MODES):
         rows = [(dx, dz) for mode, dx, dz in landings if mode == m]

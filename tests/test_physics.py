@@ -10,7 +10,12 @@ import numpy as np
 import pytest
 
 from olive_bench.agents.profiles import periodic_harmonics
-from olive_bench.sim.gait_events import circular_moving_average, phase_binned_mean
+from olive_bench.sim.gait_events import (
+    CONTACT_THRESHOLD_N,
+    circular_moving_average,
+    landings_and_relifts,
+    phase_binned_mean,
+)
 from olive_bench.sim.physiology import BASAL_W_PER_KG
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, GUIDE_SCALE_LEVEL, LEVEL_SETTLE_S, ExoSimulator
 
@@ -276,12 +281,7 @@ def test_a_landed_foot_stays_on_the_ground(user: str) -> None:
     for k in range(len(loaded)):
         out = sim.step(np.zeros(2))
         assert not out.fall
-        loaded[k] = np.asarray(sim._foot_loads(sim.data)) > 20.0
-    landings = lifted = 0
-    for side in (0, 1):
-        for k in range(210, len(loaded) - 10):
-            if loaded[k, side] and not loaded[k - 10:k, side].any():
-                landings += 1
-                lifted += not loaded[k:k + 10, side].all()
+        loaded[k] = np.asarray(sim._foot_loads(sim.data)) > CONTACT_THRESHOLD_N
+    landings, lifted = landings_and_relifts(loaded, first=210, airborne_steps=10, hold_steps=10)
     assert landings >= 30  # about 20 s of walking, two feet
     assert lifted <= 0.1 * landings

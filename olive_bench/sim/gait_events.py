@@ -93,6 +93,30 @@ def contact_events(loaded: np.ndarray, min_unloaded_steps: int) -> tuple[np.ndar
     return np.array(starts, dtype=int), np.array(offs, dtype=int)
 
 
+def landings_and_relifts(loaded: np.ndarray, first: int, airborne_steps: int, hold_steps: int
+                         ) -> tuple[int, int]:
+    """Landings of both feet and how many of them lifted off again.
+
+    Args:
+        loaded: (n, 2) bool, whether each foot's load exceeds ``CONTACT_THRESHOLD_N`` at each step.
+        first: first step at which a landing is counted.
+        airborne_steps: unloaded steps needed just before a loaded step for it to be a landing.
+        hold_steps: a landing whose foot is unloaded at any of its first ``hold_steps`` steps (the
+            landing step included) lifted off again.
+
+    Returns:
+        the number of landings and the number of those that lifted off again.
+    """
+    landings = relifted = 0
+    for side in range(loaded.shape[1]):
+        col = loaded[:, side]
+        for k in range(max(first, airborne_steps), len(col) - hold_steps):
+            if col[k] and not col[k - airborne_steps:k].any():
+                landings += 1
+                relifted += not col[k:k + hold_steps].all()
+    return landings, relifted
+
+
 def cycle_phase(n: int, initial_contacts: np.ndarray) -> np.ndarray:
     """Phase (n,) in [0, 1) of each step on the contact cycle: 0 at an initial contact, rising linearly
     to the next one; NaN before the first and from the last initial contact on (incomplete cycles)."""
