@@ -11,12 +11,20 @@ question with that noise reduced or held out:
   that file and scored on the mean of the others: the largest shortfall there (pp) is what choosing a
   personal profile over a universal one gains on runs that did not pick them.
 
+Where every file also holds section 5b (P1's sweep on stairs, ``--sections 4,5``), the same is done for
+its check, that terrain changes P1's best profile:
+
+* **pooled**: P1's best on the mean flat column and on the mean stairs table, and what P1's flat best
+  loses on stairs against the stairs best (pp; zero where the two bests are the same profile);
+* **held out**: both bests chosen on one file, scored on the mean stairs table of the others.
+
 The files must come from the same grid (``--sweep-torque``) and differ in ``--seed``. Reads only; runs
 nothing. Example::
 
     python benchmarks/validate_sim.py --sections 4 --seed 0 --json s0.json
     python benchmarks/validate_sim.py --sections 4 --seed 1 --json s1.json
     python benchmarks/sweep_seeds.py s0.json s1.json
+    python benchmarks/validate_sim.py --sections 4,5 --seed 2 --json s2.json   # 4 and 5b
 """
 
 from __future__ import annotations
@@ -43,6 +51,41 @@ def load_sweep(path: Path) -> tuple[Table, str, int, list[dict] | None]:
                 fig.get("slowed_runs"))
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise SystemExit(f"{path}: not a validate_sim.py --json file with section 4's figures ({exc!r})")
+
+
+def load_stairs(path: Path) -> dict[str, float] | None:
+    """P1's stairs reduction per profile (%) from section 5b of ``path``, or None where the file has none."""
+    fig = json.loads(path.read_text())["figures"].get("5b_stairs")
+    if not fig or "reduction_pct" not in fig:
+        return None
+    return {p: float(v) for p, v in fig["reduction_pct"].items()}
+
+
+def stairs_gap(flat: dict[str, float], stairs: dict[str, float]) -> tuple[str, str, float]:
+    """P1's best profile on ``flat`` and on ``stairs`` (profile -> %), and what the flat best loses on
+    stairs against the stairs best (pp, >= 0)."""
+    b_flat, b_stairs = max(flat, key=flat.get), max(stairs, key=stairs.get)
+    return b_flat, b_stairs, stairs[b_stairs] - stairs[b_flat]
+
+
+def print_stairs_pooling(seeds: list[int], flats: list[dict[str, float]], stairs: list[dict[str, float]]
+                         ) -> None:
+    """Section 5b per seed, pooled and held out (``flats``: P1's flat column per file)."""
+    for seed, fl, st in zip(seeds, flats, stairs):
+        b_fl, b_st, gap = stairs_gap(fl, st)
+        print(f"  seed {seed}: P1 flat best {b_fl}, stairs best {b_st} ({st[b_st]:+.2f} %); the flat best "
+              f"on stairs {st[b_fl]:+.2f} % ({gap:.2f} pp behind)")
+    mean = lambda cols: {p: sum(c[p] for c in cols) / len(cols) for p in cols[0]}  # noqa: E731
+    fl, st = mean(flats), mean(stairs)
+    b_fl, b_st, gap = stairs_gap(fl, st)
+    print(f"5b pooled (mean of {len(flats)}): P1 flat best {b_fl} ({fl[b_fl]:+.2f} %), stairs best {b_st} "
+          f"({st[b_st]:+.2f} %): {'different' if b_fl != b_st else 'the same'}; the flat best on stairs "
+          f"{st[b_fl]:+.2f} % ({gap:.2f} pp behind)")
+    for i, seed in enumerate(seeds):
+        rest = mean([c for j, c in enumerate(stairs) if j != i])
+        b_fl, b_st, _ = stairs_gap(flats[i], stairs[i])
+        print(f"5b held out: chosen on seed {seed} (flat {b_fl}, stairs {b_st}), scored on the others' stairs: "
+              f"the stairs pick {rest[b_st] - rest[b_fl]:+.2f} pp against the flat pick")
 
 
 def mean_table(tables: list[Table]) -> Table:
@@ -117,6 +160,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"held out: chosen on seed {seed} ({name} universal), scored on the others: largest shortfall "
               f"{gaps[worst]:.2f} pp ({worst}); per user "
               + ", ".join(f"{u} {g:+.2f}" for u, g in gaps.items()))
+    stairs = [load_stairs(f) for f in args.files]
+    if all(st is not None for st in stairs) and "P1" in users:
+        if any(set(st) != set(tables[0]) for st in stairs):
+            parser.error("the files' section 5b tables hold other profiles than their section 4")
+        print_stairs_pooling(seeds, [{p: t[p]["P1"] for p in t} for t in tables], stairs)
+    elif any(st is not None for st in stairs):
+        print("5b: not pooled (only some files hold section 5b)")
     return 0
 
 

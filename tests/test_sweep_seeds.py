@@ -95,3 +95,36 @@ def test_cli_names_the_pooled_cells_that_hold_a_slowed_run(tmp_path, capsys) -> 
     files[0] = str(write(tmp_path / "c.json", 0, SEED0))  # written before slowed runs were recorded
     assert sweep_seeds.main(files) == 0
     assert "pooled cells holding a slowed run: not known" in capsys.readouterr().out
+
+
+def write_with_stairs(path: Path, seed: int, flat_p1: dict, stairs_p1: dict) -> Path:
+    """A file with P1's flat column (section 4, beside a second user) and its stairs table (section 5b)."""
+    table = {p: {"P1": v, "P2": 1.0} for p, v in flat_p1.items()}
+    path.write_text(json.dumps({"arguments": {"seed": seed}, "figures": {
+        "4_personalisation": {"torque_unit": "limit", "reduction_pct": table},
+        "5b_stairs": {"reduction_pct": stairs_p1}}}))
+    return path
+
+
+def test_stairs_gap_is_what_the_flat_best_loses_on_stairs() -> None:
+    assert sweep_seeds.stairs_gap({"flex": 5.0, "ext": 2.0}, {"flex": 1.0, "ext": 4.5}) == ("flex", "ext", 3.5)
+    assert sweep_seeds.stairs_gap({"flex": 5.0, "ext": 2.0}, {"flex": 4.0, "ext": 3.0}) == ("flex", "flex", 0.0)
+
+
+def test_cli_pools_section_5b_when_every_file_has_it(tmp_path, capsys) -> None:
+    # seed 0: stairs prefer ext by 0.2 pp; seed 1: flex by 1.0 pp; pooled, flex wins on both terrains
+    a = write_with_stairs(tmp_path / "a.json", 0, {"flex": 6.0, "ext": 2.0}, {"flex": 3.0, "ext": 3.2})
+    b = write_with_stairs(tmp_path / "b.json", 1, {"flex": 5.0, "ext": 3.0}, {"flex": 4.0, "ext": 3.0})
+    assert sweep_seeds.main([str(a), str(b)]) == 0
+    out = capsys.readouterr().out
+    assert "seed 0: P1 flat best flex, stairs best ext (+3.20 %); the flat best on stairs +3.00 % (0.20 pp behind)" in out
+    assert ("5b pooled (mean of 2): P1 flat best flex (+5.50 %), stairs best flex (+3.50 %): the same; "
+            "the flat best on stairs +3.50 % (0.00 pp behind)") in out
+    # chosen on seed 0 (ext for stairs), scored on seed 1's stairs: ext 3.0 against flex 4.0
+    assert "chosen on seed 0 (flat flex, stairs ext), scored on the others' stairs: the stairs pick -1.00 pp" in out
+    c = tmp_path / "c.json"
+    data = json.loads(b.read_text())
+    del data["figures"]["5b_stairs"]
+    c.write_text(json.dumps(data))
+    assert sweep_seeds.main([str(a), str(c)]) == 0
+    assert "5b: not pooled (only some files hold section 5b)" in capsys.readouterr().out
