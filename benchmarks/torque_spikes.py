@@ -6,6 +6,10 @@ from a reset on each terrain under zero torque (one session, ``--seed``) and pri
 * the start: the largest |human hip torque| (Nm) and metabolic rate (W/kg) in the first second;
 * steady walking, from 2 s on: the largest and the 99th-percentile |hip torque| (Nm, the larger leg),
   the control steps with a hip torque above ``SPIKE_NM_PER_KG`` times body mass, the mean metabolic rate;
+* the chatter of the hip torque in steady walking: the mean |second difference| of each leg's hip torque
+  from one control period to the next (Nm/kg, ``chatter``), beside its RMS (Nm/kg): a torque that
+  follows the gait at about 1 Hz has a chatter of about 0.002 Nm/kg at 0.5 Nm/kg RMS, and one that
+  alternates by +/- a from period to period has 4 a;
 * the pelvis guide's RMS vertical force over the run (% of body weight);
 * landings (a foot's contact force above ``CONTACT_THRESHOLD_N`` after at least ``AIRBORNE_S`` in the air,
   from 2 s on) and how many of them lifted off again (below the threshold) within ``RELIFT_S``;
@@ -49,6 +53,15 @@ AIRBORNE_S, RELIFT_S = 0.1, 0.1
 it 'lifted off again' if the force falls below the threshold within ``RELIFT_S`` (s)."""
 
 
+def chatter(torque: np.ndarray, restarts: np.ndarray) -> float:
+    """Mean |second difference| of ``torque`` (steps, legs) over the steps (units of ``torque``), leaving
+    out every second difference that spans a step in ``restarts`` (bool per step: the first step after a
+    reset); NaN when none is left."""
+    d2 = np.abs(torque[2:] - 2 * torque[1:-1] + torque[:-2])
+    spans = restarts[1:-1] | restarts[2:]
+    return float(d2[~spans].mean()) if (~spans).any() else float("nan")
+
+
 def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
     """One zero-torque session of ``seconds`` from a reset; the figures listed in the module docstring."""
     sim = ExoSimulator(user, terrain)
@@ -68,17 +81,22 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
     mass = float(sim.user.mass_kg)
     n = round(seconds / CONTROL_PERIOD_S)
     torque, metabolic, guide_z = np.empty(n), np.empty(n), np.empty(n)
+    hip = np.empty((n, 2))
+    restarts = np.zeros(n, dtype=bool)
     loaded = np.zeros((n, 2), dtype=bool)
     falls = 0
     for k in range(n):
         out = sim.step(np.zeros(2))
         loaded[k] = np.asarray(sim._foot_loads(sim.data)) > CONTACT_THRESHOLD_N
+        hip[k] = out.human_hip_torque
         torque[k] = np.abs(out.human_hip_torque).max()
         metabolic[k] = out.metabolic_rate
         guide_z[k] = out.guide_force[1]
         if out.fall:
             falls += 1
             sim.reset(np.random.default_rng([seed, falls]))
+            if k + 1 < n:
+                restarts[k + 1] = True
     start, steady = slice(0, round(START_S / CONTROL_PERIOD_S)), slice(round(STEADY_FROM_S / CONTROL_PERIOD_S), n)
     n_landings, relifted = landings_and_relifts(loaded, steady.start, round(AIRBORNE_S / CONTROL_PERIOD_S),
                                                 round(RELIFT_S / CONTROL_PERIOD_S))
@@ -96,6 +114,8 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
         "steady_p99_torque_nm": float(np.percentile(torque[steady], 99)),
         "spike_steps": int((torque[steady] > SPIKE_NM_PER_KG * mass).sum()),
         "steady_mean_metabolic": float(metabolic[steady].mean()),
+        "chatter_nm_per_kg": chatter(hip[steady], restarts[steady]) / mass,
+        "hip_rms_nm_per_kg": float(np.sqrt(np.mean(hip[steady] ** 2))) / mass,
         "guide_vertical_rms_pct_bw": float(100 * np.sqrt(np.mean(guide_z**2)) / (mass * GRAVITY_MPS2)),
         "landings": n_landings, "relifted": relifted,
         "modes": modes,
@@ -115,9 +135,11 @@ def main(argv: list[str] | None = None) -> int:
     users = comma_names(args.users, list(user_names()), "user")
     terrains = comma_names(args.terrains, list(terrain_names()), "terrain")
     print(f"zero torque, {args.seconds:g} s per run from a reset, seed {args.seed}; spikes: |hip torque| > "
-          f"{SPIKE_NM_PER_KG:g} Nm/kg from {STEADY_FROM_S:g} s on; 'up': footfalls re-anchored > {100 * TREAD_UP_M:g} cm higher")
+          f"{SPIKE_NM_PER_KG:g} Nm/kg from {STEADY_FROM_S:g} s on; chatter and RMS of the hip torque in Nm/kg; "
+          f"'up': footfalls re-anchored > {100 * TREAD_UP_M:g} cm higher")
     print(f"{'user':12s} {'terrain':8s} {'start max Nm':>12s} {'W/kg':>6s} {'max Nm':>7s} {'p99 Nm':>7s} {'spikes':>6s} "
-          f"{'W/kg':>5s} {'guide %BW':>9s} {'landings':>8s} {'relifted':>8s} falls  re-anchored footfalls per mode (n, mean offset cm, up)")
+          f"{'W/kg':>5s} {'chatter':>7s} {'RMS':>5s} {'guide %BW':>9s} {'landings':>8s} {'relifted':>8s} falls  "
+          f"re-anchored footfalls per mode (n, mean offset cm, up)")
     runs = []
     for terrain in terrains:
         for user in users:
@@ -126,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
             modes = "; ".join(f"{m} {v['landings']}, {v['mean_offset_cm']:+.1f}, {v['moved_up']}" for m, v in r["modes"].items())
             print(f"{user:12s} {terrain:8s} {r['start_max_torque_nm']:12.0f} {r['start_max_metabolic']:6.1f} "
                   f"{r['steady_max_torque_nm']:7.0f} {r['steady_p99_torque_nm']:7.0f} {r['spike_steps']:6d} "
-                  f"{r['steady_mean_metabolic']:5.2f} {r['guide_vertical_rms_pct_bw']:9.1f} {r['landings']:8d} "
+                  f"{r['steady_mean_metabolic']:5.2f} {r['chatter_nm_per_kg']:7.3f} {r['hip_rms_nm_per_kg']:5.3f} "
+                  f"{r['guide_vertical_rms_pct_bw']:9.1f} {r['landings']:8d} "
                   f"{r['relifted']:8d} {r['falls']:5d}  {modes}", flush=True)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
