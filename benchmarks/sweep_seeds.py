@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Pool the personalisation sweeps (section 4) of several ``validate_sim.py --json`` files, one per seed.
+"""Pool the personalisation sweeps (sections 4 and 5b) of several ``validate_sim.py --json`` files, one per seed.
 
 A single sweep's check compares maxima over 24 noisy runs: each user's own best is the highest of 24
 values, each of which moves by about the noise reference between seeds. This script asks the same
@@ -11,20 +11,21 @@ question with that noise reduced or held out:
   that file and scored on the mean of the others: the largest shortfall there (pp) is what choosing a
   personal profile over a universal one gains on runs that did not pick them.
 
-Where every file also holds section 5b (P1's sweep on stairs, ``--sections 4,5``), the same is done for
-its check, that terrain changes P1's best profile:
+Over the files that hold section 5b (P1's sweep on stairs, ``--sections 5`` or ``4,5``), the same is done
+for its check, that terrain changes P1's best profile (P1's flat column from the 5b figure, or, in
+files written before it recorded one, from the same file's section 4):
 
 * **pooled**: P1's best on the mean flat column and on the mean stairs table, and what P1's flat best
   loses on stairs against the stairs best (pp; zero where the two bests are the same profile);
 * **held out**: both bests chosen on one file, scored on the mean stairs table of the others.
 
-The files must come from the same grid (``--sweep-torque``) and differ in ``--seed``. Reads only; runs
-nothing. Example::
+Each part needs two files that hold it. The files must come from the same grid (``--sweep-torque``)
+and differ in ``--seed``. Reads only; runs nothing. Example::
 
-    python benchmarks/validate_sim.py --sections 4 --seed 0 --json s0.json
-    python benchmarks/validate_sim.py --sections 4 --seed 1 --json s1.json
-    python benchmarks/sweep_seeds.py s0.json s1.json
-    python benchmarks/validate_sim.py --sections 4,5 --seed 2 --json s2.json   # 4 and 5b
+    python benchmarks/validate_sim.py --sections 4,5 --seed 0 --json s0.json   # sections 4 and 5b
+    python benchmarks/validate_sim.py --sections 4,5 --seed 1 --json s1.json
+    python benchmarks/validate_sim.py --sections 5 --seed 2 --json s2.json     # 5b only
+    python benchmarks/sweep_seeds.py s0.json s1.json s2.json   # section 4 over seeds 0-1, 5b over 0-2
 """
 
 from __future__ import annotations
@@ -41,24 +42,33 @@ from validate_sim import PERSONALISATION_MARGIN_PP, closest_to_universal, format
 Table = dict[str, dict[str, float]]
 
 
-def load_sweep(path: Path) -> tuple[Table, str, int, list[dict] | None]:
-    """The flat sweep's reduction table (profile -> user -> %), its torque unit, its seed and its slowed
-    runs (``validate_sim.SLOWED_RUN_FRACTION``; None in files written before they were recorded)."""
+def load_sweep(path: Path) -> tuple[int, tuple[Table, str, list[dict] | None] | None]:
+    """The file's seed, and its flat sweep (section 4): the reduction table (profile -> user -> %), its
+    torque unit and its slowed runs (``validate_sim.SLOWED_RUN_FRACTION``; None in files written before
+    they were recorded); the sweep is None where the file has no section 4."""
     try:
         data = json.loads(path.read_text())
-        fig = data["figures"]["4_personalisation"]
-        return (fig["reduction_pct"], fig.get("torque_unit", "per-kg"), int(data["arguments"]["seed"]),
-                fig.get("slowed_runs"))
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise SystemExit(f"{path}: not a validate_sim.py --json file with section 4's figures ({exc!r})")
+        seed = int(data["arguments"]["seed"])
+        fig = data["figures"].get("4_personalisation")
+        if not fig or "reduction_pct" not in fig:
+            return seed, None
+        return seed, (fig["reduction_pct"], fig.get("torque_unit", "per-kg"), fig.get("slowed_runs"))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise SystemExit(f"{path}: not a validate_sim.py --json file ({exc!r})")
 
 
-def load_stairs(path: Path) -> dict[str, float] | None:
-    """P1's stairs reduction per profile (%) from section 5b of ``path``, or None where the file has none."""
-    fig = json.loads(path.read_text())["figures"].get("5b_stairs")
+def load_stairs(path: Path) -> tuple[dict[str, float], dict[str, float] | None] | None:
+    """P1's stairs reduction per profile (%) from section 5b of ``path`` and its flat one (None in files
+    written before section 5b recorded it), or None where the file has no section 5b."""
+    try:
+        fig = json.loads(path.read_text())["figures"].get("5b_stairs")
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise SystemExit(f"{path}: not a validate_sim.py --json file ({exc!r})")
     if not fig or "reduction_pct" not in fig:
         return None
-    return {p: float(v) for p, v in fig["reduction_pct"].items()}
+    flat = fig.get("flat_reduction_pct")
+    return ({p: float(v) for p, v in fig["reduction_pct"].items()},
+            None if flat is None else {p: float(v) for p, v in flat.items()})
 
 
 def stairs_gap(flat: dict[str, float], stairs: dict[str, float]) -> tuple[str, str, float]:
@@ -117,25 +127,19 @@ def held_out_shortfall(pick: Table, score: Table, users: tuple[str, ...]) -> tup
     return name, {u: score[best[u][0]][u] - score[name][u] for u in users}
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("files", nargs="+", type=Path, help="validate_sim.py --json files, one per seed")
-    args = parser.parse_args(argv)
-    if len(args.files) < 2:
-        parser.error("give at least two files (one per seed)")
-    loaded = [load_sweep(f) for f in args.files]
-    tables = [t for t, _, _, _ in loaded]
-    units, seeds = {u for _, u, _, _ in loaded}, [s for _, _, s, _ in loaded]
+def pool_sweeps(parser: argparse.ArgumentParser, seeds: list[int],
+                sweeps: list[tuple[Table, str, list[dict] | None]]) -> None:
+    """Section 4 per seed, pooled and held out (the module docstring)."""
+    tables = [t for t, _, _ in sweeps]
+    units = {u for _, u, _ in sweeps}
     if len(units) != 1:
         parser.error(f"the files use different sweep torque units: {sorted(units)}")
-    if len(set(seeds)) != len(seeds):
-        parser.error(f"the files must come from different seeds; got seeds {seeds}")
     if any(set(t) != set(tables[0]) or any(set(t[p]) != set(tables[0][p]) for p in t) for t in tables):
         parser.error("the files hold different profiles or users")
     users = tuple(next(iter(tables[0].values())))
     print(f"{len(tables)} sweeps, torque unit {units.pop()}, seeds {', '.join(map(str, seeds))}; users "
           f"{', '.join(users)}")
-    for seed, table, (_, _, _, slowed) in zip(seeds, tables, loaded):
+    for seed, table, (_, _, slowed) in zip(seeds, tables, sweeps):
         name, _, gap = universal(table, users)
         print(f"  seed {seed}: closest to universal {name}, largest shortfall {gap:.2f} pp; "
               f"{format_slowed(slowed, table, explain=False)}")
@@ -147,8 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"pooled (mean of {len(tables)}): closest to universal {name}, largest shortfall {gap:.2f} pp "
           f"({'>' if gap > PERSONALISATION_MARGIN_PP else '<='} {PERSONALISATION_MARGIN_PP:.0f} pp)")
     print("  bests: " + ", ".join(f"{u} {b[0]} ({b[1]:+.2f} %)" for u, b in best.items()))
-    slowed_cells = sorted({(r["user"], r["profile"]) for _, _, _, runs in loaded for r in runs or ()})
-    if any(runs is None for _, _, _, runs in loaded):
+    slowed_cells = sorted({(r["user"], r["profile"]) for _, _, runs in sweeps for r in runs or ()})
+    if any(runs is None for _, _, runs in sweeps):
         print("  pooled cells holding a slowed run: not known (some files do not record slowed runs)")
     else:
         print(f"  pooled cells holding a slowed run (validate_sim.SLOWED_RUN_FRACTION): "
@@ -160,13 +164,42 @@ def main(argv: list[str] | None = None) -> int:
         print(f"held out: chosen on seed {seed} ({name} universal), scored on the others: largest shortfall "
               f"{gaps[worst]:.2f} pp ({worst}); per user "
               + ", ".join(f"{u} {g:+.2f}" for u, g in gaps.items()))
-    stairs = [load_stairs(f) for f in args.files]
-    if all(st is not None for st in stairs) and "P1" in users:
-        if any(set(st) != set(tables[0]) for st in stairs):
-            parser.error("the files' section 5b tables hold other profiles than their section 4")
-        print_stairs_pooling(seeds, [{p: t[p]["P1"] for p in t} for t in tables], stairs)
-    elif any(st is not None for st in stairs):
-        print("5b: not pooled (only some files hold section 5b)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("files", nargs="+", type=Path, help="validate_sim.py --json files, one per seed")
+    args = parser.parse_args(argv)
+    if len(args.files) < 2:
+        parser.error("give at least two files (one per seed)")
+    loaded = [load_sweep(f) for f in args.files]
+    seeds = [seed for seed, _ in loaded]
+    if len(set(seeds)) != len(seeds):
+        parser.error(f"the files must come from different seeds; got seeds {seeds}")
+    with_sweep = [(seed, sweep) for seed, sweep in loaded if sweep is not None]
+    # section 5b: P1's flat column from the 5b figure, or from the same file's section 4
+    stairs = []
+    for (seed, sweep), f in zip(loaded, args.files):
+        st = load_stairs(f)
+        if st is None:
+            continue
+        flat = st[1] if st[1] is not None else (
+            {p: row["P1"] for p, row in sweep[0].items()} if sweep is not None and "P1" in next(iter(sweep[0].values()))
+            else None)
+        if flat is not None:
+            stairs.append((seed, flat, st[0]))
+    if len(with_sweep) < 2 and len(stairs) < 2:
+        parser.error("fewer than two of the files hold section 4, and fewer than two section 5b with P1's flat sweep")
+    if len(with_sweep) >= 2:
+        pool_sweeps(parser, [seed for seed, _ in with_sweep], [sweep for _, sweep in with_sweep])
+    else:
+        print(f"section 4: not pooled ({len(with_sweep)} of the files hold it)")
+    if len(stairs) >= 2:
+        if any(set(fl) != set(stairs[0][1]) or set(st) != set(fl) for _, fl, st in stairs):
+            parser.error("the files' section 5b tables hold different profiles")
+        print_stairs_pooling([s for s, _, _ in stairs], [fl for _, fl, _ in stairs], [st for _, _, st in stairs])
+    elif stairs:
+        print("5b: not pooled (only one file holds section 5b)")
     return 0
 
 

@@ -1451,6 +1451,7 @@ def section_stairs(results: dict[str, dict[str, Any]], unit: str) -> tuple[dict[
     b_st = best_profiles(stairs, (REFERENCE_USER,))[REFERENCE_USER]
     b_fl = best_profiles(flat, (REFERENCE_USER,))[REFERENCE_USER]
     fig = {"reduction_pct": {p: row[REFERENCE_USER] for p, row in stairs.items()},
+           "flat_reduction_pct": {p: row[REFERENCE_USER] for p, row in flat.items()},
            "best_stairs": {"profile": b_st[0], "reduction_pct": b_st[1]},
            "best_flat": {"profile": b_fl[0], "reduction_pct": b_fl[1]},
            "flat_best_on_stairs_pct": stairs[b_fl[0]][REFERENCE_USER],

@@ -111,7 +111,7 @@ def test_stairs_gap_is_what_the_flat_best_loses_on_stairs() -> None:
     assert sweep_seeds.stairs_gap({"flex": 5.0, "ext": 2.0}, {"flex": 4.0, "ext": 3.0}) == ("flex", "flex", 0.0)
 
 
-def test_cli_pools_section_5b_when_every_file_has_it(tmp_path, capsys) -> None:
+def test_cli_pools_section_5b_beside_section_4(tmp_path, capsys) -> None:
     # seed 0: stairs prefer ext by 0.2 pp; seed 1: flex by 1.0 pp; pooled, flex wins on both terrains
     a = write_with_stairs(tmp_path / "a.json", 0, {"flex": 6.0, "ext": 2.0}, {"flex": 3.0, "ext": 3.2})
     b = write_with_stairs(tmp_path / "b.json", 1, {"flex": 5.0, "ext": 3.0}, {"flex": 4.0, "ext": 3.0})
@@ -127,4 +127,43 @@ def test_cli_pools_section_5b_when_every_file_has_it(tmp_path, capsys) -> None:
     del data["figures"]["5b_stairs"]
     c.write_text(json.dumps(data))
     assert sweep_seeds.main([str(a), str(c)]) == 0
-    assert "5b: not pooled (only some files hold section 5b)" in capsys.readouterr().out
+    assert "5b: not pooled (only one file holds section 5b)" in capsys.readouterr().out
+
+
+def test_cli_pools_section_5b_alone_from_its_own_flat_column(tmp_path, capsys) -> None:
+    """Files of ``--sections 5`` hold no section 4: 5b is pooled from the flat column it records."""
+    def only_5b(path: Path, seed: int, flat: dict, stairs: dict) -> str:
+        path.write_text(json.dumps({"arguments": {"seed": seed}, "figures": {
+            "5b_stairs": {"reduction_pct": stairs, "flat_reduction_pct": flat}}}))
+        return str(path)
+
+    files = [only_5b(tmp_path / "a.json", 2, {"flex": 6.0, "ext": 2.0}, {"flex": 1.0, "ext": 3.0}),
+             only_5b(tmp_path / "b.json", 3, {"flex": 5.0, "ext": 3.0}, {"flex": 2.0, "ext": 4.0})]
+    assert sweep_seeds.main(files) == 0
+    out = capsys.readouterr().out
+    assert "section 4: not pooled (0 of the files hold it)" in out
+    assert ("5b pooled (mean of 2): P1 flat best flex (+5.50 %), stairs best ext (+3.50 %): different; "
+            "the flat best on stairs +1.50 % (2.00 pp behind)") in out
+    with pytest.raises(SystemExit):
+        sweep_seeds.main([files[0], str(write(tmp_path / "c.json", 4, SEED0))])
+    assert "fewer than two of the files hold section 4" in capsys.readouterr().err
+
+
+def test_section_5b_records_p1s_flat_column_beside_its_stairs_table() -> None:
+    """validate_sim.section_stairs: the figure sweep_seeds.py pools 5b from, on made-up sweep results."""
+    from validate_sim import DITHER, section_stairs, sweep_grid
+
+    grid = sweep_grid("limit")
+    results = {}
+    for terrain, zero, best in (("flat", 2.0, grid[1]["name"]), ("stairs", 4.0, grid[9]["name"])):
+        results[f"sweep/{terrain}/P1/zero"] = {"ok": True, "net_metabolic_w_per_kg": zero, "falls": 0}
+        results[f"sweep/{terrain}/P1/{DITHER}"] = {"ok": True, "net_metabolic_w_per_kg": zero, "falls": 0}
+        for i, p in enumerate(grid):
+            net = zero * (0.9 if p["name"] == best else 0.99 - 0.001 * i)
+            results[f"sweep/{terrain}/P1/{p['name']}"] = {"ok": True, "net_metabolic_w_per_kg": net, "falls": 0}
+    fig, [check] = section_stairs(results, "limit")
+    assert fig["best_flat"]["profile"] == grid[1]["name"] and fig["best_stairs"]["profile"] == grid[9]["name"]
+    assert fig["flat_reduction_pct"][grid[1]["name"]] == pytest.approx(10.0)
+    assert fig["reduction_pct"][grid[9]["name"]] == pytest.approx(10.0)
+    assert set(fig["flat_reduction_pct"]) == set(fig["reduction_pct"]) == {p["name"] for p in grid}
+    assert check.passed is True
