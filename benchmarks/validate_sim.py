@@ -1479,6 +1479,19 @@ def print_stairs(fig: dict[str, Any]) -> None:
 
 
 # ---------------------------------------------------------------------------- output
+def git_commit() -> str:
+    """The checkout's commit (``git describe --always --dirty``: short hash, ``-dirty`` with uncommitted
+    changes to tracked files), or ``unknown`` outside a git checkout or without git."""
+    import subprocess
+
+    try:
+        out = subprocess.run(["git", "describe", "--always", "--dirty", "--abbrev=7"], cwd=Path(__file__).parent,
+                             capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+    return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "unknown"
+
+
 def versions() -> dict[str, str]:
     import gymnasium
 
@@ -1486,7 +1499,7 @@ def versions() -> dict[str, str]:
 
     return {"python": sys.version.split()[0], "numpy": np.__version__, "mujoco": mujoco.__version__,
             "gymnasium": gymnasium.__version__, "olive_bench": getattr(olive_bench, "__version__", "unknown"),
-            "platform": platform.platform(), "cpus": str(os.cpu_count())}
+            "commit": git_commit(), "platform": platform.platform(), "cpus": str(os.cpu_count())}
 
 
 def to_jsonable(x: Any) -> Any:

@@ -108,3 +108,17 @@ def test_a_walker_that_stops_fails_robustness_without_falling():
     assert falls.passed is True and stalls.passed is False
     assert fig["stalled_cells"] == ["P5/slope/zero"]
     assert "18 of 240 windows in 1 cells" in stalls.value and "0.08 m/s (P5/slope/zero)" in stalls.value
+
+
+def test_the_json_records_the_checkout_commit(monkeypatch) -> None:
+    import re
+    import subprocess
+
+    assert re.fullmatch(r"[0-9a-f]{7,40}(-dirty)?|unknown", validate_sim.git_commit())
+    assert validate_sim.versions()["commit"] == validate_sim.git_commit()
+
+    def no_git(*args, **kwargs):
+        raise FileNotFoundError("git")
+
+    monkeypatch.setattr(subprocess, "run", no_git)
+    assert validate_sim.git_commit() == "unknown"
