@@ -81,6 +81,7 @@ def stairs_gap(flat: dict[str, float], stairs: dict[str, float]) -> tuple[str, s
 def print_stairs_pooling(seeds: list[int], flats: list[dict[str, float]], stairs: list[dict[str, float]]
                          ) -> None:
     """Section 5b per seed, pooled and held out (``flats``: P1's flat column per file)."""
+    print(f"{len(seeds)} P1 sweeps on stairs (section 5b), seeds {', '.join(map(str, seeds))}")
     for seed, fl, st in zip(seeds, flats, stairs):
         b_fl, b_st, gap = stairs_gap(fl, st)
         print(f"  seed {seed}: P1 flat best {b_fl}, stairs best {b_st} ({st[b_st]:+.2f} %); the flat best "
