@@ -189,6 +189,8 @@ def main(argv: list[str] | None = None) -> int:
             else None)
         if flat is not None:
             stairs.append((seed, flat, st[0]))
+    with_sweep.sort(key=lambda item: item[0])
+    stairs.sort(key=lambda item: item[0])
     if len(with_sweep) < 2 and len(stairs) < 2:
         parser.error("fewer than two of the files hold section 4, and fewer than two section 5b with P1's flat sweep")
     if len(with_sweep) >= 2:
