@@ -42,58 +42,63 @@ from validate_sim import PERSONALISATION_MARGIN_PP, closest_to_universal, format
 Table = dict[str, dict[str, float]]
 
 
-def load_sweep(path: Path) -> tuple[int, tuple[Table, str, list[dict] | None] | None]:
-    """The file's seed, and its flat sweep (section 4): the reduction table (profile -> user -> %), its
-    torque unit and its slowed runs (``validate_sim.SLOWED_RUN_FRACTION``; None in files written before
-    they were recorded); the sweep is None where the file has no section 4."""
+Sweep = tuple[Table, str, list[dict] | None]
+"""Section 4 of one file: the reduction table, its torque unit and its slowed runs."""
+Column = dict[str, float]
+"""P1's reduction per profile (%)."""
+
+
+def load_record(path: Path) -> tuple[int, Sweep | None, tuple[Column, Column] | None]:
+    """One ``validate_sim.py --json`` file, read once: its seed; its flat sweep (section 4: the reduction
+    table, profile -> user -> %, its torque unit and its slowed runs, ``validate_sim.SLOWED_RUN_FRACTION``,
+    None in files written before they were recorded), or None; and P1's flat and stairs columns of
+    section 5b, or None (also where a file written before 5b recorded its flat column has no section 4
+    with P1 to take it from)."""
     try:
         data = json.loads(path.read_text())
         seed = int(data["arguments"]["seed"])
-        fig = data["figures"].get("4_personalisation")
-        if not fig or "reduction_pct" not in fig:
-            return seed, None
-        return seed, (fig["reduction_pct"], fig.get("torque_unit", "per-kg"), fig.get("slowed_runs"))
+        fig4, fig5b = data["figures"].get("4_personalisation"), data["figures"].get("5b_stairs")
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
         raise SystemExit(f"{path}: not a validate_sim.py --json file ({exc!r})")
+    sweep = None
+    if fig4 and "reduction_pct" in fig4:
+        sweep = (fig4["reduction_pct"], fig4.get("torque_unit", "per-kg"), fig4.get("slowed_runs"))
+    stairs = None
+    if fig5b and "reduction_pct" in fig5b:
+        flat = fig5b.get("flat_reduction_pct")
+        if flat is None and sweep is not None and all("P1" in row for row in sweep[0].values()):
+            flat = {p: row["P1"] for p, row in sweep[0].items()}
+        if flat is not None:
+            stairs = ({p: float(v) for p, v in flat.items()}, {p: float(v) for p, v in fig5b["reduction_pct"].items()})
+    return seed, sweep, stairs
 
 
-def load_stairs(path: Path) -> tuple[dict[str, float], dict[str, float] | None] | None:
-    """P1's stairs reduction per profile (%) from section 5b of ``path`` and its flat one (None in files
-    written before section 5b recorded it), or None where the file has no section 5b."""
-    try:
-        fig = json.loads(path.read_text())["figures"].get("5b_stairs")
-    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
-        raise SystemExit(f"{path}: not a validate_sim.py --json file ({exc!r})")
-    if not fig or "reduction_pct" not in fig:
-        return None
-    flat = fig.get("flat_reduction_pct")
-    return ({p: float(v) for p, v in fig["reduction_pct"].items()},
-            None if flat is None else {p: float(v) for p, v in flat.items()})
+def mean_column(columns: list[Column]) -> Column:
+    """Profile-wise mean of columns with the same profiles."""
+    return {p: sum(c[p] for c in columns) / len(columns) for p in columns[0]}
 
 
-def stairs_gap(flat: dict[str, float], stairs: dict[str, float]) -> tuple[str, str, float]:
+def stairs_gap(flat: Column, stairs: Column) -> tuple[str, str, float]:
     """P1's best profile on ``flat`` and on ``stairs`` (profile -> %), and what the flat best loses on
     stairs against the stairs best (pp, >= 0)."""
     b_flat, b_stairs = max(flat, key=flat.get), max(stairs, key=stairs.get)
     return b_flat, b_stairs, stairs[b_stairs] - stairs[b_flat]
 
 
-def print_stairs_pooling(seeds: list[int], flats: list[dict[str, float]], stairs: list[dict[str, float]]
-                         ) -> None:
+def print_stairs_pooling(seeds: list[int], flats: list[Column], stairs: list[Column]) -> None:
     """Section 5b per seed, pooled and held out (``flats``: P1's flat column per file)."""
     print(f"{len(seeds)} P1 sweeps on stairs (section 5b), seeds {', '.join(map(str, seeds))}")
     for seed, fl, st in zip(seeds, flats, stairs):
         b_fl, b_st, gap = stairs_gap(fl, st)
         print(f"  seed {seed}: P1 flat best {b_fl}, stairs best {b_st} ({st[b_st]:+.2f} %); the flat best "
               f"on stairs {st[b_fl]:+.2f} % ({gap:.2f} pp behind)")
-    mean = lambda cols: {p: sum(c[p] for c in cols) / len(cols) for p in cols[0]}  # noqa: E731
-    fl, st = mean(flats), mean(stairs)
+    fl, st = mean_column(flats), mean_column(stairs)
     b_fl, b_st, gap = stairs_gap(fl, st)
     print(f"5b pooled (mean of {len(flats)}): P1 flat best {b_fl} ({fl[b_fl]:+.2f} %), stairs best {b_st} "
           f"({st[b_st]:+.2f} %): {'different' if b_fl != b_st else 'the same'}; the flat best on stairs "
           f"{st[b_fl]:+.2f} % ({gap:.2f} pp behind)")
     for i, seed in enumerate(seeds):
-        rest = mean([c for j, c in enumerate(stairs) if j != i])
+        rest = mean_column([c for j, c in enumerate(stairs) if j != i])
         b_fl, b_st, _ = stairs_gap(flats[i], stairs[i])
         print(f"5b held out: chosen on seed {seed} (flat {b_fl}, stairs {b_st}), scored on the others' stairs: "
               f"the stairs pick {rest[b_st] - rest[b_fl]:+.2f} pp against the flat pick")
@@ -128,8 +133,7 @@ def held_out_shortfall(pick: Table, score: Table, users: tuple[str, ...]) -> tup
     return name, {u: score[best[u][0]][u] - score[name][u] for u in users}
 
 
-def pool_sweeps(parser: argparse.ArgumentParser, seeds: list[int],
-                sweeps: list[tuple[Table, str, list[dict] | None]]) -> None:
+def pool_sweeps(parser: argparse.ArgumentParser, seeds: list[int], sweeps: list[Sweep]) -> None:
     """Section 4 per seed, pooled and held out (the module docstring)."""
     tables = [t for t, _, _ in sweeps]
     units = {u for _, u, _ in sweeps}
@@ -173,22 +177,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if len(args.files) < 2:
         parser.error("give at least two files (one per seed)")
-    loaded = [load_sweep(f) for f in args.files]
-    seeds = [seed for seed, _ in loaded]
+    loaded = [load_record(f) for f in args.files]
+    seeds = [seed for seed, _, _ in loaded]
     if len(set(seeds)) != len(seeds):
         parser.error(f"the files must come from different seeds; got seeds {seeds}")
-    with_sweep = [(seed, sweep) for seed, sweep in loaded if sweep is not None]
-    # section 5b: P1's flat column from the 5b figure, or from the same file's section 4
-    stairs = []
-    for (seed, sweep), f in zip(loaded, args.files):
-        st = load_stairs(f)
-        if st is None:
-            continue
-        flat = st[1] if st[1] is not None else (
-            {p: row["P1"] for p, row in sweep[0].items()} if sweep is not None and "P1" in next(iter(sweep[0].values()))
-            else None)
-        if flat is not None:
-            stairs.append((seed, flat, st[0]))
+    with_sweep = [(seed, sweep) for seed, sweep, _ in loaded if sweep is not None]
+    stairs = [(seed, st[0], st[1]) for seed, _, st in loaded if st is not None]
     with_sweep.sort(key=lambda item: item[0])
     stairs.sort(key=lambda item: item[0])
     if len(with_sweep) < 2 and len(stairs) < 2:

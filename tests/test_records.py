@@ -26,6 +26,7 @@ def test_every_json_record_parses_and_names_how_it_was_run(path: Path) -> None:
     data = json.loads(path.read_text())
     assert "arguments" in data or "command" in data.get("meta", {})  # env_speed.py writes "meta"
     if path.name.startswith("section"):
-        seed, _ = sweep_seeds.load_sweep(path)
+        seed, sweep, stairs = sweep_seeds.load_record(path)
         assert seed == int(data["arguments"]["seed"]) and f"seed{seed}" in path.name
-        assert sweep_seeds.load_stairs(path) is not None  # every validate_sim record here holds section 5b
+        assert stairs is not None  # every validate_sim record here holds section 5b with P1's flat column
+        assert (sweep is not None) == path.name.startswith("sections45")
