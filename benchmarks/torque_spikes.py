@@ -80,8 +80,7 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
     planner._reanchor = recording  # this planner only
     mass = float(sim.user.mass_kg)
     n = round(seconds / CONTROL_PERIOD_S)
-    torque, metabolic, guide_z = np.empty(n), np.empty(n), np.empty(n)
-    hip = np.empty((n, 2))
+    hip, metabolic, guide_z = np.empty((n, 2)), np.empty(n), np.empty(n)
     restarts = np.zeros(n, dtype=bool)
     loaded = np.zeros((n, 2), dtype=bool)
     falls = 0
@@ -89,7 +88,6 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
         out = sim.step(np.zeros(2))
         loaded[k] = np.asarray(sim._foot_loads(sim.data)) > CONTACT_THRESHOLD_N
         hip[k] = out.human_hip_torque
-        torque[k] = np.abs(out.human_hip_torque).max()
         metabolic[k] = out.metabolic_rate
         guide_z[k] = out.guide_force[1]
         if out.fall:
@@ -97,6 +95,7 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
             sim.reset(np.random.default_rng([seed, falls]))
             if k + 1 < n:
                 restarts[k + 1] = True
+    torque = np.abs(hip).max(axis=1)  # the larger leg's |hip torque| per step (Nm)
     start, steady = slice(0, round(START_S / CONTROL_PERIOD_S)), slice(round(STEADY_FROM_S / CONTROL_PERIOD_S), n)
     n_landings, relifted = landings_and_relifts(loaded, steady.start, round(AIRBORNE_S / CONTROL_PERIOD_S),
                                                 round(RELIFT_S / CONTROL_PERIOD_S))
