@@ -152,10 +152,11 @@ def test_kernels_name_a_wrong_shape_or_type() -> None:
         K.imu_statistics(np.zeros((10, 6)))
 
 
-# a sensor layout like the simulator's: (SUBSTEPS, 50) samples, hip angle columns two apart
-_COLUMNS = SensorColumns(imu=slice(0, 12), servo=slice(12, 18), dq=slice(18, 24), exo=slice(24, 26),
-                         guide=slice(26, 29), root_v=slice(29, 32), strut=slice(32, 38), com=slice(38, 41),
-                         com_vel=slice(41, 44), q_hip=slice(44, 47, 2), dq_hip=slice(47, 50, 2))
+# a sensor layout like the simulator's: (SUBSTEPS, 56) samples, hip angle columns two apart
+_COLUMNS = SensorColumns(imu=slice(0, 12), servo=slice(12, 18), ff=slice(50, 56), dq=slice(18, 24),
+                         exo=slice(24, 26), guide=slice(26, 29), root_v=slice(29, 32), strut=slice(32, 38),
+                         com=slice(38, 41), com_vel=slice(41, 44), q_hip=slice(44, 47, 2), dq_hip=slice(47, 50, 2))
+_NCOL = 56
 
 
 @needs_kernels
@@ -163,12 +164,11 @@ def test_period_summary_kernel_matches_the_reference() -> None:
     rng = np.random.default_rng(6)
     col = _COLUMNS
     for _ in range(300):
-        buf = rng.standard_normal((SUBSTEPS, 50)) * 10 ** rng.uniform(-2, 2, 50)
-        ff = rng.standard_normal((2, 3)) * 20
-        tau, mean, acc, jerk = np.empty((SUBSTEPS, 2, 3)), np.empty(50), np.empty(3), np.empty(3)
-        power = K.period_summary(buf, ff, col.servo.start, col.guide.start, col.root_v.start, col.com_vel.start,
-                                 TIMESTEP_S, _JERK_SCALE, tau, mean, acc, jerk)
-        ref = _period_summary_reference(buf, ff, col)
+        buf = rng.standard_normal((SUBSTEPS, _NCOL)) * 10 ** rng.uniform(-2, 2, _NCOL)
+        tau, mean, acc, jerk = np.empty((SUBSTEPS, 2, 3)), np.empty(_NCOL), np.empty(3), np.empty(3)
+        power = K.period_summary(buf, col.servo.start, col.ff.start, col.guide.start, col.root_v.start,
+                                 col.com_vel.start, TIMESTEP_S, _JERK_SCALE, tau, mean, acc, jerk)
+        ref = _period_summary_reference(buf, col)
         for fast, slow in zip((tau, mean, power, acc, jerk), ref):
             _close(fast, slow)
 

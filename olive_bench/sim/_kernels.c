@@ -457,13 +457,13 @@ static long take_index(PyObject *obj, const char *name, long limit) {
     return v;
 }
 
-/* period_summary(buf, ff, servo, guide, root_v, com_vel, timestep, jerk_scale, tau, mean, acc, jerk)
+/* period_summary(buf, servo, ff, guide, root_v, com_vel, timestep, jerk_scale, tau, mean, acc, jerk)
  *   -> guide power (W)
  *
- * buf (n, m) the period's sensor samples; ff (2, 3) the user's feedforward torques (Nm); servo,
- * guide, root_v, com_vel the first columns of the servo torques (6), guide forces (3), root
- * velocities (3) and CoM velocity (3); timestep (s) and jerk_scale = (n - 2) timestep^2 (s^2).
- * Writes tau (n, 2, 3) = servo torques + ff (Nm), mean (m,) the period means, acc (3,) the CoM
+ * buf (n, m) the period's sensor samples; servo, ff, guide, root_v, com_vel the first columns of the
+ * servo torques (6), feedforward torques (6), guide forces (3), root velocities (3) and CoM velocity
+ * (3); timestep (s) and jerk_scale = (n - 2) timestep^2 (s^2).
+ * Writes tau (n, 2, 3) = servo torques + feedforward torques (Nm), mean (m,) the period means, acc (3,) the CoM
  * acceleration at the period's end (m/s^2) and jerk (3,) its mean jerk (m/s^3). Returns the mean
  * guide power (W). The reference is _period_summary_reference in simulator.py. */
 static PyObject *period_summary(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
@@ -473,16 +473,17 @@ static PyObject *period_summary(PyObject *self, PyObject *const *args, Py_ssize_
     }
     Arr a[6];
     memset(a, 0, sizeof a);
-    const Py_ssize_t s_nm[2] = {-1, -1}, s_23[2] = {2, 3}, s_n23[3] = {-1, 2, 3}, s_m[1] = {-1}, s_3[1] = {3};
-    if (take(args[0], &a[0], 2, s_nm, 0, "buf") || take(args[1], &a[1], 2, s_23, 0, "ff")
-        || take(args[8], &a[2], 3, s_n23, 1, "tau") || take(args[9], &a[3], 1, s_m, 1, "mean")
-        || take(args[10], &a[4], 1, s_3, 1, "acc") || take(args[11], &a[5], 1, s_3, 1, "jerk")) {
+    const Py_ssize_t s_nm[2] = {-1, -1}, s_n23[3] = {-1, 2, 3}, s_m[1] = {-1}, s_3[1] = {3};
+    if (take(args[0], &a[0], 2, s_nm, 0, "buf") || take(args[8], &a[2], 3, s_n23, 1, "tau")
+        || take(args[9], &a[3], 1, s_m, 1, "mean") || take(args[10], &a[4], 1, s_3, 1, "acc")
+        || take(args[11], &a[5], 1, s_3, 1, "jerk")) {
         release(a, 6);
         return NULL;
     }
     Py_ssize_t n = a[0].view.shape[0], m = a[0].view.shape[1];
-    long servo = take_index(args[2], "servo", (long)m - 5);
-    long guide = servo < 0 ? -1 : take_index(args[3], "guide", (long)m - 2);
+    long servo = take_index(args[1], "servo", (long)m - 5);
+    long ff = servo < 0 ? -1 : take_index(args[2], "ff", (long)m - 5);
+    long guide = ff < 0 ? -1 : take_index(args[3], "guide", (long)m - 2);
     long root_v = guide < 0 ? -1 : take_index(args[4], "root_v", (long)m - 2);
     long com_vel = root_v < 0 ? -1 : take_index(args[5], "com_vel", (long)m - 2);
     double timestep = com_vel < 0 ? 0.0 : PyFloat_AsDouble(args[6]);
@@ -500,7 +501,7 @@ static PyObject *period_summary(PyObject *self, PyObject *const *args, Py_ssize_
     for (Py_ssize_t i = 0; i < n; i++) {
         for (int s = 0; s < 2; s++) {
             for (int j = 0; j < 3; j++) {
-                AT3(a[2], i, s, j) = AT2(a[0], i, servo + 3 * s + j) + AT2(a[1], s, j);
+                AT3(a[2], i, s, j) = AT2(a[0], i, servo + 3 * s + j) + AT2(a[0], i, ff + 3 * s + j);
             }
         }
         for (Py_ssize_t c = 0; c < m; c++) {
@@ -654,6 +655,197 @@ static PyObject *observation(PyObject *self, PyObject *const *args, Py_ssize_t n
     Py_RETURN_NONE;
 }
 
+/* ------------------------------------------------------------------ trunk balance, every physics step */
+
+/* The stance hips' trunk balance runs inside MuJoCo's physics step: ExoSimulator installs
+ * trunk_balance as MuJoCo's mjcb_control callback, which mj_step calls before it computes the
+ * actuator forces. The callback knows a simulator's MjData by its address, from a registry that
+ * balance_register fills; for any other MjData (another model stepped in the same process) it does
+ * nothing. Per registered MjData it writes the two hip feedforward motors' controls
+ *
+ *     torque = kp (pitch_ref - pitch) + kv (rate_ref - rate)
+ *     ctrl[left] = base_left + share_left * torque,  ctrl[right] = base_right + share_right * torque
+ *
+ * from the pelvis pitch (rad) and pitch rate (rad/s) of the current physics state, and counts the
+ * call in params[8]. params (9,) float64: base_left, base_right (Nm), share_left, share_right,
+ * pitch_ref (rad), rate_ref (rad/s), kp (Nm/rad), kv (Nm s/rad), calls. The reference is
+ * _trunk_balance_reference in simulator.py. MuJoCo's headers are not needed: the registry holds the
+ * addresses of MjData's qpos, qvel and ctrl arrays, and a reference to the MjData object, which keeps
+ * them valid until balance_unregister. A mutex guards the registry: mj_step runs without the GIL. */
+
+#include <pthread.h>
+#include <stdint.h>
+#include <stdlib.h>
+
+typedef struct {
+    const void *data;
+    PyObject *owner;
+    Arr params;
+    const double *qpos, *qvel;
+    double *ctrl;
+    long qpos_pitch, dof_pitch, act_left, act_right;
+} Balance;
+
+static Balance *balances = NULL;
+static size_t balance_count = 0, balance_capacity = 0;
+static pthread_mutex_t balance_lock = PTHREAD_MUTEX_INITIALIZER;
+
+static void trunk_balance(const void *model, void *data) {
+    (void)model;
+    pthread_mutex_lock(&balance_lock);
+    for (size_t i = 0; i < balance_count; i++) {
+        Balance *b = &balances[i];
+        if (b->data == data) {
+            double *p = (double *)PTR(b->params);
+            double torque = p[6] * (p[4] - b->qpos[b->qpos_pitch]) + p[7] * (p[5] - b->qvel[b->dof_pitch]);
+            b->ctrl[b->act_left] = p[0] + p[2] * torque;
+            b->ctrl[b->act_right] = p[1] + p[3] * torque;
+            p[8] += 1.0;
+            break;
+        }
+    }
+    pthread_mutex_unlock(&balance_lock);
+}
+
+/* A contiguous writable-or-not float64 vector's address, with a check of its length. */
+static double *vector_address(PyObject *obj, const char *name, long need, int writable) {
+    Arr arr;
+    memset(&arr, 0, sizeof arr);
+    const Py_ssize_t any[1] = {-1};
+    if (take(obj, &arr, 1, any, writable, name) != 0) {
+        return NULL;
+    }
+    double *ptr = (double *)PTR(arr);
+    int ok = arr.view.strides[0] == (Py_ssize_t)sizeof(double) && arr.view.shape[0] >= need;
+    Py_ssize_t len = arr.view.shape[0];
+    release(&arr, 1);
+    if (!ok) {
+        PyErr_Format(PyExc_ValueError, "%s must be a contiguous float64 vector of at least %ld values; got %zd",
+                     name, need, len);
+        return NULL;
+    }
+    return ptr;
+}
+
+/* balance_register(data, address, qpos, qvel, ctrl, params, qpos_pitch, dof_pitch, act_left, act_right)
+ *
+ * data the MjData (kept referenced until balance_unregister), address its C address (MjData._address);
+ * qpos, qvel, ctrl its arrays; params (9,) float64 as above (kept referenced); the indices of the
+ * pelvis pitch in qpos and qvel and of the left and right hip feedforward motors in ctrl. Replaces an
+ * earlier registration of the same address. */
+static PyObject *balance_unregister_address(const void *address);
+
+static PyObject *balance_register(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (check_nargs(nargs, 10, "balance_register") != 0) {
+        return NULL;
+    }
+    void *address = PyLong_AsVoidPtr(args[1]);
+    if (address == NULL) {
+        if (!PyErr_Occurred()) {
+            PyErr_SetString(PyExc_ValueError, "address must be an MjData's nonzero address");
+        }
+        return NULL;
+    }
+    long idx[4];
+    for (int k = 0; k < 4; k++) {
+        idx[k] = PyLong_AsLong(args[6 + k]);
+        if (idx[k] == -1 && PyErr_Occurred()) {
+            return NULL;
+        }
+        if (idx[k] < 0) {
+            PyErr_Format(PyExc_ValueError, "balance_register: index %d must be >= 0; got %ld", k, idx[k]);
+            return NULL;
+        }
+    }
+    const double *qpos = vector_address(args[2], "qpos", idx[0] + 1, 0);
+    const double *qvel = qpos == NULL ? NULL : vector_address(args[3], "qvel", idx[1] + 1, 0);
+    double *ctrl = qvel == NULL ? NULL : vector_address(args[4], "ctrl", (idx[2] > idx[3] ? idx[2] : idx[3]) + 1, 1);
+    if (ctrl == NULL) {
+        return NULL;
+    }
+    Balance b;
+    memset(&b, 0, sizeof b);
+    const Py_ssize_t s_9[1] = {9};
+    if (take(args[5], &b.params, 1, s_9, 1, "params") != 0) {
+        return NULL;
+    }
+    if (b.params.view.strides[0] != (Py_ssize_t)sizeof(double)) {
+        release(&b.params, 1);
+        PyErr_SetString(PyExc_ValueError, "params must be a contiguous float64 vector of 9 values");
+        return NULL;
+    }
+    PyObject *gone = balance_unregister_address(address);
+    if (gone == NULL) {
+        release(&b.params, 1);
+        return NULL;
+    }
+    Py_DECREF(gone);
+    b.data = address;
+    b.owner = args[0];
+    b.qpos = qpos;
+    b.qvel = qvel;
+    b.ctrl = ctrl;
+    b.qpos_pitch = idx[0];
+    b.dof_pitch = idx[1];
+    b.act_left = idx[2];
+    b.act_right = idx[3];
+    pthread_mutex_lock(&balance_lock);
+    if (balance_count == balance_capacity) {
+        size_t capacity = balance_capacity ? 2 * balance_capacity : 16;
+        Balance *grown = realloc(balances, capacity * sizeof(Balance));
+        if (grown == NULL) {
+            pthread_mutex_unlock(&balance_lock);
+            release(&b.params, 1);
+            return PyErr_NoMemory();
+        }
+        balances = grown;
+        balance_capacity = capacity;
+    }
+    Py_INCREF(b.owner);
+    balances[balance_count++] = b;
+    pthread_mutex_unlock(&balance_lock);
+    Py_RETURN_NONE;
+}
+
+/* Remove the registration of `address`; returns True if there was one. */
+static PyObject *balance_unregister_address(const void *address) {
+    Balance gone;
+    int found = 0;
+    pthread_mutex_lock(&balance_lock);
+    for (size_t i = 0; i < balance_count; i++) {
+        if (balances[i].data == address) {
+            gone = balances[i];
+            balances[i] = balances[--balance_count];
+            found = 1;
+            break;
+        }
+    }
+    pthread_mutex_unlock(&balance_lock);
+    if (found) {
+        release(&gone.params, 1);
+        Py_DECREF(gone.owner);
+    }
+    return PyBool_FromLong(found);
+}
+
+/* balance_unregister(address) -> bool: forget the MjData at `address`. */
+static PyObject *balance_unregister(PyObject *self, PyObject *arg) {
+    (void)self;
+    void *address = PyLong_AsVoidPtr(arg);
+    if (address == NULL && PyErr_Occurred()) {
+        return NULL;
+    }
+    return balance_unregister_address(address);
+}
+
+/* balance_callback() -> int: the address of trunk_balance, for mujoco.set_mjcb_control via ctypes. */
+static PyObject *balance_callback(PyObject *self, PyObject *unused) {
+    (void)self;
+    (void)unused;
+    return PyLong_FromVoidPtr((void *)(uintptr_t)&trunk_balance);
+}
+
 /* ------------------------------------------------------------------ module */
 
 static PyMethodDef methods[] = {
@@ -670,6 +862,10 @@ static PyMethodDef methods[] = {
      "DeviceSensors.read's arithmetic."},
     {"observation", (PyCFunction)(void (*)(void))observation, METH_FASTCALL,
      "HipExoEnv._observation's arithmetic."},
+    {"balance_register", (PyCFunction)(void (*)(void))balance_register, METH_FASTCALL,
+     "Register an MjData whose hips the trunk balance callback drives."},
+    {"balance_unregister", balance_unregister, METH_O, "Forget a registered MjData (by address)."},
+    {"balance_callback", balance_callback, METH_NOARGS, "The trunk balance callback's address."},
     {NULL, NULL, 0, NULL},
 };
 

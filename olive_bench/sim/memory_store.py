@@ -23,7 +23,7 @@ import numpy as np
 from olive_bench.specs import DeviceSpec, TerrainSpec, UserSpec
 
 _SOURCES = ("human.py", "simulator.py", "model.py", "terrain.py", "physiology.py", "gait_events.py",
-            "_kernels.c")
+            "trunk_balance.py", "_kernels.c")
 FIELDS = ("base", "push", "lift")
 """The memory's arrays."""
 SCALARS = ("warmup_falls", "reference_activation")

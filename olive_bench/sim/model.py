@@ -12,11 +12,12 @@ pitch positive when tilted forward. A positive hip torque flexes the hip.
 Actuators, all inside MuJoCo so that no Python runs per physics step:
   * human servos (one per leg joint): PD on a set-point sent at the control rate,
     force = kp (q_ref - q) + kv (dq_ref - dq), sent as ``ctrl = q_ref + kv/kp dq_ref``;
-  * human feedforward motors (one per leg joint): the user's learned torque pattern;
+  * human feedforward motors (one per leg joint): the user's learned torque pattern, and at the hips the
+    trunk balance;
   * exoskeleton motors (one per hip): first-order torque bandwidth, ``ctrl`` in [-1, 1] of the limit;
   * pelvis guide: PD servos on the three root joints (forward, vertical, pitch), reported separately.
-    The trunk is balanced by the stance hips (``Gains.trunk_kp``, applied by the simulator through the
-    feedforward motors at the control rate); on level ground the guide's pitch servo is weakened.
+    The trunk is balanced by the stance hips (``Gains.trunk_kp``), through the hip feedforward motors
+    at every physics step (``trunk_balance.py``); on level ground the guide's pitch servo is weakened.
 """
 
 from __future__ import annotations
@@ -294,6 +295,9 @@ def build_model(
     for side in SIDES:
         for joint in LEG_JOINTS:
             sensor("actuatorfrc", f"servo_{joint}_{side}", 1, actuator=f"servo_{joint}_{side}")
+    for side in SIDES:
+        for joint in LEG_JOINTS:
+            sensor("actuatorfrc", f"ff_{joint}_{side}", 1, actuator=f"ff_{joint}_{side}")
     for side in SIDES:
         sensor("actuatorfrc", f"exo_{side}", 1, actuator=f"exo_{side}")
     for name in ("x", "z", "pitch"):

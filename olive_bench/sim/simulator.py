@@ -3,7 +3,11 @@
 ``ExoSimulator.step`` advances one control period (10 ms = 10 physics steps of 1 ms). Control runs
 at 100 Hz, like the paper's controller (<10 ms round trip); the physics and the IMU run at 1 kHz.
 The user's and the guide's set-points change once per control period; everything within the period
-(servos, actuator bandwidth, contacts) runs inside MuJoCo.
+(servos, the stance hips' trunk balance, actuator bandwidth, contacts) runs inside MuJoCo. The trunk
+balance is a PD loop on the pelvis pitch that no MuJoCo actuator can express (its torque acts on the
+hips, its error is the pelvis's): it runs in MuJoCo's ``mjcb_control`` callback, compiled in
+``_kernels.c`` (``trunk_balance.py``), and where the kernels are not built a Python loop does the same
+arithmetic before each physics step.
 
 No Gymnasium here: the environments in ``olive_bench.envs`` wrap this class.
 """
@@ -35,6 +39,7 @@ from olive_bench.sim.model import (
 from olive_bench.sim.physiology import EffortModel
 from olive_bench.sim.sensors import DeviceSensors, EmgSynthesizer
 from olive_bench.sim.terrain import INTENTS, Terrain
+from olive_bench.sim.trunk_balance import TrunkBalance
 from olive_bench.specs import DeviceSpec, TerrainSpec, UserSpec, load_device, load_terrain, load_user
 
 CONTROL_PERIOD_S = 0.01
@@ -60,7 +65,11 @@ LEVEL_SETTLE_S = 1.0
 """The level-ground guide scale starts this long after the last leg left a slope or stairs (s)."""
 TRUNK_BALANCE_MIN_LOAD_N = 50.0
 """Below this total ground contact force (both feet, N) no leg balances the trunk: a hip torque against
-a leg in the air swings the leg, and the sampled balance loop then chatters."""
+a leg in the air swings the leg. The legs' shares of the balance torque are measured once per control
+period; the torque itself follows the pelvis pitch at every physics step (``TrunkBalance``). Until
+2026-12-18 it was computed once per period from the pitch rate sampled at the period's start and held for
+the period; that delayed loop made the hip torque alternate from period to period (P1 on flat ground:
+mean |second difference| 0.60 Nm/kg at 0.49 Nm/kg RMS, ``benchmarks/torque_spikes.py``)."""
 CATCH_SINK_M = 0.08
 """The pelvis this far below its reference starts a catch: the guide stiffens as a harness would (off
 stairs, where the guide is already stiffer)."""
@@ -143,6 +152,8 @@ class SensorColumns(NamedTuple):
 
     imu: slice
     servo: slice
+    ff: slice
+    """The feedforward motors' torques (the learned pattern, and at the hips the trunk balance)."""
     dq: slice
     exo: slice
     guide: slice
@@ -166,6 +177,7 @@ def _sensor_columns(sl: dict[str, slice]) -> SensorColumns:
     return SensorColumns(
         imu=run("acc_left", "gyro_right"),
         servo=run("servo_hip_left", "servo_ankle_right"),
+        ff=run("ff_hip_left", "ff_ankle_right"),
         dq=run("dq_hip_left", "dq_ankle_right"),
         exo=run("exo_left", "exo_right"),
         guide=run("guide_x", "guide_pitch"),
@@ -182,11 +194,11 @@ _JERK_SCALE = (SUBSTEPS - 2) * TIMESTEP_S**2
 """(s^2) The mean jerk's denominator over one period of SUBSTEPS samples."""
 
 
-def _period_summary_reference(buf: np.ndarray, ff: np.ndarray, col: SensorColumns
+def _period_summary_reference(buf: np.ndarray, col: SensorColumns
                               ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray]:
     """``ExoSimulator._period_summary`` in NumPy: the reference that the compiled kernel reproduces."""
     n = buf.shape[0]
-    tau = buf[:, col.servo].reshape(n, 2, 3) + ff
+    tau = buf[:, col.servo].reshape(n, 2, 3) + buf[:, col.ff].reshape(n, 2, 3)
     mean = np.add.reduce(buf, axis=0) / n  # (nsensordata,) period means, as buf.mean(axis=0)
     power = float(np.einsum("ij,ij->", buf[:, col.guide], buf[:, col.root_v])) / n
     acc, jerk = _com_derivatives(buf[:, col.com_vel])
@@ -244,7 +256,9 @@ class ExoSimulator:
         self._foot_bodies: list[int] = self.h.foot_bodies.tolist()
         self._foot_loads = FootLoads(self.model, self._foot_bodies)
         self._dof_pitch = int(self.h.dof_root[2])
-        self._trunk_kp, self._trunk_kv = float(self.gains.trunk_kp), float(self.gains.trunk_kv)
+        self._balance = TrunkBalance(self.data, self._qpos_root[2], self._dof_pitch,
+                                     (int(self.h.act_ff[0, 0]), int(self.h.act_ff[1, 0])),
+                                     float(self.gains.trunk_kp), float(self.gains.trunk_kv))
         self._body_geom_ids = frozenset(int(g) for g in self.h.body_geoms)
         self._span_intent = [self.terrain.intent_index_at(0.5 * (sp.x0 + sp.x1)) for sp in self.terrain.spans]
         self._buf = np.zeros((SUBSTEPS, self.model.nsensordata))
@@ -303,6 +317,7 @@ class ExoSimulator:
         ``gait_rng``: the session's stream of stride-to-stride variation (None: continue the current one).
         """
         mujoco.mj_resetData(self.model, self.data)
+        self._balance.set_period((0.0, 0.0), (0.0, 0.0), 0.0, 0.0)  # the pose's mj_forward leaves ctrl at zero
         self.time = self.clock = self.lap_offset = 0.0
         tg = self.planner.reset(START_X_M, gait_rng)
         self._set_pose(tg.q, tg.dq, tg.pelvis, tg.pelvis_vel)
@@ -341,14 +356,14 @@ class ExoSimulator:
         support = self.planner.support_torques(tg, joints, pelvis, float(self.memory.push[m_now]),
                                                float(self.memory.lift[m_now]))
         learned = self.memory.feedforward(modes, phases)
+        ff = [[s_row[0] + l_row[0], s_row[1] + l_row[1], s_row[2] + l_row[2]]
+              for s_row, l_row in zip(support, learned)]  # Nm
         # trunk balance: the loaded legs' hips hold the pelvis pitch to its reference, each in proportion
-        # to its share of the measured ground contact force (a flexion torque tilts the pelvis forward)
-        balance = (self._trunk_kp * (tg.pelvis[2] - pelvis[2])
-                   + self._trunk_kv * (tg.pelvis_vel[2] - float(d.qvel[self._dof_pitch])))
+        # to its share of the measured ground contact force (a flexion torque tilts the pelvis forward);
+        # the torque is added to the hips' feedforward at every physics step
         total_load = loads[0] + loads[1]
         shares = (loads[0] / total_load, loads[1] / total_load) if total_load > TRUNK_BALANCE_MIN_LOAD_N else (0.0, 0.0)
-        ff = np.array([[s_row[0] + l_row[0] + w * balance, s_row[1] + l_row[1], s_row[2] + l_row[2]]
-                       for s_row, l_row, w in zip(support, learned, shares)])  # Nm
+        self._balance.set_period((ff[0][0], ff[1][0]), shares, tg.pelvis[2], tg.pelvis_vel[2])
         ctrl = d.ctrl
         # servo set-point q + (kv / kp) dq: the affine servo then applies kp (q_ref - q) + kv (dq_ref - dq)
         ratio = self._kv_over_kp
@@ -378,12 +393,12 @@ class ExoSimulator:
         col = self._col
         tau_servo = buf[:, col.servo].reshape(n, 2, 3)
         omega = buf[:, col.dq].reshape(n, 2, 3)
-        tau, mean, guide_power, acc_com, jerk = self._period_summary(buf, ff)
+        tau, mean, guide_power, acc_com, jerk = self._period_summary(buf)
         rate, a_net, a_cc = self.effort.step(tau, tau_servo, omega, CONTROL_PERIOD_S)
         exo_mean = mean[col.exo]
         self.memory.adapt(modes, phases, exo_mean)
         tau_servo_mean = mean[col.servo].reshape(2, 3)
-        tau_mean = tau_servo_mean + ff
+        tau_mean = tau_servo_mean + mean[col.ff].reshape(2, 3)
 
         # sensors
         imu, enc_q, enc_dq = self.sensors.read(buf, col.imu, col.q_hip, col.dq_hip, self.rng)
@@ -425,18 +440,17 @@ class ExoSimulator:
             self._wrap()
         return out
 
-    def _period_summary(self, buf: np.ndarray, ff: np.ndarray
-                        ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray]:
-        """From the period's samples ``buf`` (SUBSTEPS, nsensordata) and feedforward ``ff`` (2, 3) (Nm):
-        the user's joint torques (SUBSTEPS, 2, 3) (Nm), the period means (nsensordata,), the mean guide
-        power (W), and the CoM's acceleration (3,) (m/s^2) and jerk (3,) (m/s^3)."""
+    def _period_summary(self, buf: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, np.ndarray]:
+        """From the period's samples ``buf`` (SUBSTEPS, nsensordata): the user's joint torques (SUBSTEPS,
+        2, 3) (Nm, servo plus feedforward), the period means (nsensordata,), the mean guide power (W), and
+        the CoM's acceleration (3,) (m/s^2) and jerk (3,) (m/s^3)."""
         n, col = SUBSTEPS, self._col
         if kernels is not None:
             tau, mean, acc, jerk = np.empty((n, 2, 3)), np.empty(buf.shape[1]), np.empty(3), np.empty(3)
-            power = kernels.period_summary(buf, ff, col.servo.start, col.guide.start, col.root_v.start,
+            power = kernels.period_summary(buf, col.servo.start, col.ff.start, col.guide.start, col.root_v.start,
                                            col.com_vel.start, TIMESTEP_S, _JERK_SCALE, tau, mean, acc, jerk)
             return tau, mean, power, acc, jerk
-        return _period_summary_reference(buf, ff, col)
+        return _period_summary_reference(buf, col)
 
     def _safe_command(self, command: np.ndarray, hip: list[float]) -> list[float]:
         """The device's safety layer: the command (2,) (fraction of the limit) clamped to [-1, 1], then
@@ -465,9 +479,18 @@ class ExoSimulator:
         # would keep a detached copy of the view instead of its own MjData's buffer)
         sensordata = d.sensordata
         mj_step = mujoco.mj_step
-        for i in range(SUBSTEPS):
-            mj_step(m, d)
-            buf[i] = sensordata
+        balance = self._balance
+        if balance.compiled:  # the balance runs inside mj_step
+            for i in range(SUBSTEPS):
+                mj_step(m, d)
+                buf[i] = sensordata
+        else:
+            reference_step = balance.reference_step
+            for i in range(SUBSTEPS):
+                reference_step()
+                mj_step(m, d)
+                buf[i] = sensordata
+        balance.check_calls(SUBSTEPS)
         return buf
 
     def _schedule_guide(self, scale: tuple[float, ...]) -> None:
