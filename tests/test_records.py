@@ -25,8 +25,11 @@ def test_every_record_is_listed_in_the_readme_and_every_listed_record_exists() -
 def test_every_json_record_parses_and_names_how_it_was_run(path: Path) -> None:
     data = json.loads(path.read_text())
     assert "arguments" in data or "command" in data.get("meta", {})  # env_speed.py writes "meta"
-    if path.name.startswith("section"):
+    # validate_sim.py records say in their name which sections they hold: the full run (validate_*), sections
+    # 4 and 5 (sections45_*), 4 alone (section4_*) or 5 alone (section5_*)
+    holds = {"validate": "45", "sections45": "45", "section4": "4", "section5": "5"}.get(path.name.split("_")[0])
+    if holds is not None:
         seed, sweep, stairs = sweep_seeds.load_record(path)
         assert seed == int(data["arguments"]["seed"]) and f"seed{seed}" in path.name
-        assert stairs is not None  # every validate_sim record here holds section 5b with P1's flat column
-        assert (sweep is not None) == path.name.startswith("sections45")
+        assert (sweep is not None) == ("4" in holds)
+        assert (stairs is not None) == ("5" in holds)  # section 5b with P1's flat column
