@@ -669,7 +669,7 @@ static PyObject *observation(PyObject *self, PyObject *const *args, Py_ssize_t n
  * from the pelvis pitch (rad) and pitch rate (rad/s) of the current physics state, and counts the
  * call in params[8]. params (9,) float64: base_left, base_right (Nm), share_left, share_right,
  * pitch_ref (rad), rate_ref (rad/s), kp (Nm/rad), kv (Nm s/rad), calls. The reference is
- * _trunk_balance_reference in simulator.py. MuJoCo's headers are not needed: the registry holds the
+ * TrunkBalance.reference_step in trunk_balance.py. MuJoCo's headers are not needed: the registry holds the
  * addresses of MjData's qpos, qvel and ctrl arrays, and a reference to the MjData object, which keeps
  * them valid until balance_unregister. A mutex guards the registry: mj_step runs without the GIL. */
 
