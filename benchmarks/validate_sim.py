@@ -184,6 +184,12 @@ quick steps), not the same walk with another effort, so its reduction mixes the 
 the table and are listed. In the five sweeps of seeds 0-4 on fdf0b37 (720 profile runs), every run but
 one kept at least 0.987 of its zero run's slowest window; the one (P6, E2, seed 3) walked at 0.21-0.73
 m/s for 80 s (0.29 of it) at 5.5 W/kg net."""
+SPEED_CHANGE_FLAG_PCT = 5.0
+"""A sweep run whose mean speed over the averaging window differs from the same user's zero-torque run by
+more than this (either way) is listed as "speed changed" (reported, not a check). Effort per second rises
+with speed, so a profile that speeds the user up shows less reduction than the same help at the same speed;
+the sweep also reports each run's reduction of net cost of transport (net metabolic energy per distance,
+J/(kg m)), which divides that out."""
 DITHER = "dither"
 DITHER_FRACTION = 0.01
 """Noise reference of the sweep: seeded uniform random torque within +/-1 % of the limit (0.15 Nm), a
@@ -632,6 +638,7 @@ def task_controlled(t: dict[str, Any]) -> dict[str, Any]:
     """One controller for ``seconds``; means over the last ``window_s``: net metabolic rate (W/kg), mean
     EMG (MVC), mean |human hip torque| (Nm) and exo torque RMS (Nm)."""
     from olive_bench.sim.physiology import BASAL_W_PER_KG
+    from olive_bench.sim.simulator import CONTROL_PERIOD_S
 
     record_from = t["seconds"] - t["window_s"]
     r = rollout(t["user"], t["terrain"], t["controller"], t["seconds"], t["seed"], record_from)
@@ -643,6 +650,7 @@ def task_controlled(t: dict[str, Any]) -> dict[str, Any]:
         "emg_mvc": float(np.mean(s["emg"])),
         "hip_torque_abs_nm": float(np.mean(np.abs(s["hip_torque"]))),
         "exo_torque_rms_nm": rms(s["exo_torque"]),
+        "speed_mps": mean_speed(s["com_x"], s["episode"], CONTROL_PERIOD_S),
     }
 
 
@@ -1308,6 +1316,32 @@ def sweep_table(results: dict[str, dict[str, Any]], terrain: str, users: tuple[s
     return table
 
 
+def speed_tables(results: dict[str, dict[str, Any]], terrain: str, users: tuple[str, ...],
+                 grid: list[dict[str, Any]]) -> tuple[dict[str, dict[str, float]], dict[str, dict[str, float]]]:
+    """Two {profile name: {user: %}} tables against the same user's zero-torque run: the change of mean
+    speed over the averaging window, and the reduction of net cost of transport (net metabolic rate over
+    mean speed, J/(kg m)). NaN where a run failed or does not record its speed (files before 2026-12-18)."""
+    change: dict[str, dict[str, float]] = {}
+    cot: dict[str, dict[str, float]] = {}
+    for p in grid:
+        change[p["name"]], cot[p["name"]] = {}, {}
+        for user in users:
+            zero = results.get(f"sweep/{terrain}/{user}/zero", {})
+            run = results.get(f"sweep/{terrain}/{user}/{p['name']}", {})
+            v0, v = zero.get("speed_mps", math.nan), run.get("speed_mps", math.nan)
+            ok = bool(zero.get("ok") and run.get("ok")) and v0 > 0 and v > 0  # False for NaN
+            change[p["name"]][user] = 100.0 * (v / v0 - 1.0) if ok else math.nan
+            cot[p["name"]][user] = (reduction_pct(zero["net_metabolic_w_per_kg"] / v0,
+                                                  run["net_metabolic_w_per_kg"] / v) if ok else math.nan)
+    return change, cot
+
+
+def speed_changed_runs(change: dict[str, dict[str, float]]) -> list[dict[str, Any]]:
+    """The cells of a speed-change table beyond +/- ``SPEED_CHANGE_FLAG_PCT``: profile, user, change (%)."""
+    return [{"profile": p, "user": u, "speed_change_pct": v} for p, row in change.items()
+            for u, v in row.items() if abs(v) > SPEED_CHANGE_FLAG_PCT]
+
+
 def best_profiles(table: dict[str, dict[str, float]], users: tuple[str, ...]) -> dict[str, tuple[str, float]]:
     """Each user's best profile and its reduction (%)."""
     best = {}
@@ -1372,6 +1406,15 @@ def section_sweep(results: dict[str, dict[str, Any]], unit: str) -> tuple[dict[s
            "noise_reference_pct": noise_reference(results, "flat", SWEEP_USERS),
            "falls": {u: sum(results[f"sweep/flat/{u}/{p}"]["falls"] for p in table) for u in SWEEP_USERS},
            "slowed_runs": slowed_runs(results, "flat", SWEEP_USERS, grid)}
+    change, cot = speed_tables(results, "flat", SWEEP_USERS, grid)
+    fig["speed_change_pct"] = change
+    fig["speed_changed_runs"] = speed_changed_runs(change)
+    fig["cost_of_transport_reduction_pct"] = cot
+    if not any(math.isnan(v) for row in cot.values() for v in row.values()):
+        cot_universal, cot_best, cot_shortfall = closest_to_universal(cot, SWEEP_USERS)
+        fig["cost_of_transport"] = {
+            "best": {u: {"profile": b[0], "reduction_pct": b[1]} for u, b in cot_best.items()},
+            "most_universal": cot_universal, "largest_shortfall_pp": cot_shortfall[cot_universal]}
     check = Check("4", "personalisation: best single profile's shortfall",
                   f"{shortfall[universal]:.2f} pp ({universal})", f"> {PERSONALISATION_MARGIN_PP:.0f} pp",
                   shortfall[universal] > PERSONALISATION_MARGIN_PP)
@@ -1396,6 +1439,28 @@ def print_sweep(fig: dict[str, Any]) -> None:
           "reduction %): "
           + ", ".join(f"{u} {v:+.2f}" for u, v in fig["noise_reference_pct"].items()))
     print(f"  {format_slowed(fig.get('slowed_runs'), fig['reduction_pct'])}")
+    print_speed_change(fig)
+
+
+def print_speed_change(fig: dict[str, Any]) -> None:
+    """Section 4's speed figures: runs whose mean speed changed, and the sweep read as cost of transport."""
+    if "speed_changed_runs" not in fig:
+        print("  speed of the sweep runs: not recorded in this file")
+        return
+    runs = fig["speed_changed_runs"]
+    print(f"  speed changed (mean speed over the window more than {SPEED_CHANGE_FLAG_PCT:g} % from the user's "
+          "zero-torque run; kept in the table): "
+          + ("; ".join(f"{r['user']} {r['profile']} {r['speed_change_pct']:+.1f} %" for r in runs) or "none"))
+    change = [abs(v) for row in fig["speed_change_pct"].values() for v in row.values() if not math.isnan(v)]
+    if change:
+        print(f"  |speed change| over the {len(change)} runs: median {np.median(change):.2f} %, "
+              f"largest {max(change):.2f} %")
+    cot = fig.get("cost_of_transport")
+    if cot:
+        print("  read as net cost of transport (J/(kg m), reported, not checked): best "
+              + ", ".join(f"{u} {b['profile']} ({b['reduction_pct']:+.2f} %)" for u, b in cot["best"].items())
+              + f"; closest to universal {cot['most_universal']} (largest shortfall "
+              f"{cot['largest_shortfall_pp']:.2f} pp)")
 
 
 def format_slowed(slowed: list[dict[str, Any]] | None, table: dict[str, dict[str, float]],

@@ -82,6 +82,29 @@ def test_a_run_much_slower_than_its_zero_run_is_flagged_as_slowed() -> None:
     assert slowed[0]["ratio"] == pytest.approx(0.32)
 
 
+def test_speed_change_and_cost_of_transport_are_read_against_the_zero_run() -> None:
+    """A run 10 % faster at the same effort per second: +10 % speed, flagged, and a cost of transport
+    1/1.1 of the zero run's (9.09 % lower); a run without a recorded speed gives NaN, not a flag."""
+    from validate_sim import SPEED_CHANGE_FLAG_PCT, speed_changed_runs, speed_tables
+
+    def res(speed: float | None, met: float) -> dict:
+        out = {"ok": True, "net_metabolic_w_per_kg": met}
+        if speed is not None:
+            out["speed_mps"] = speed
+        return out
+
+    grid = [{"name": "fast"}, {"name": "same"}, {"name": "old"}]
+    results = {"sweep/flat/A/zero": res(1.0, 2.0), "sweep/flat/A/fast": res(1.1, 2.0),
+               "sweep/flat/A/same": res(1.0 + SPEED_CHANGE_FLAG_PCT / 200.0, 1.5),
+               "sweep/flat/A/old": res(None, 1.0)}
+    change, cot = speed_tables(results, "flat", ("A",), grid)
+    assert change["fast"]["A"] == pytest.approx(10.0)
+    assert cot["fast"]["A"] == pytest.approx(100.0 * (1.0 - 1.0 / 1.1))
+    assert cot["same"]["A"] == pytest.approx(100.0 * (1.0 - 0.75 / (1.0 + SPEED_CHANGE_FLAG_PCT / 200.0)))
+    assert np.isnan(change["old"]["A"]) and np.isnan(cot["old"]["A"])
+    assert [(r["profile"], r["user"]) for r in speed_changed_runs(change)] == [("fast", "A")]
+
+
 def test_cli_names_the_pooled_cells_that_hold_a_slowed_run(tmp_path, capsys) -> None:
     slowed = [{"profile": "ext", "user": "B", "slowest_window_mps": 0.4, "zero_slowest_window_mps": 1.3,
                "ratio": 0.31}]
