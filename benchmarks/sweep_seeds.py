@@ -42,8 +42,9 @@ from validate_sim import PERSONALISATION_MARGIN_PP, closest_to_universal, format
 Table = dict[str, dict[str, float]]
 
 
-Sweep = tuple[Table, str, list[dict] | None]
-"""Section 4 of one file: the reduction table, its torque unit and its slowed runs."""
+Sweep = tuple[Table, str, list[dict] | None, Table | None]
+"""Section 4 of one file: the reduction table, its torque unit, its slowed runs and its cost-of-transport
+reduction table (profile -> user -> %; None in files written before it was recorded)."""
 Column = dict[str, float]
 """P1's reduction per profile (%)."""
 
@@ -62,7 +63,8 @@ def load_record(path: Path) -> tuple[int, Sweep | None, tuple[Column, Column] | 
         raise SystemExit(f"{path}: not a validate_sim.py --json file ({exc!r})")
     sweep = None
     if fig4 and "reduction_pct" in fig4:
-        sweep = (fig4["reduction_pct"], fig4.get("torque_unit", "per-kg"), fig4.get("slowed_runs"))
+        sweep = (fig4["reduction_pct"], fig4.get("torque_unit", "per-kg"), fig4.get("slowed_runs"),
+                 fig4.get("cost_of_transport_reduction_pct"))
     stairs = None
     if fig5b and "reduction_pct" in fig5b:
         flat = fig5b.get("flat_reduction_pct")
@@ -135,8 +137,8 @@ def held_out_shortfall(pick: Table, score: Table, users: tuple[str, ...]) -> tup
 
 def pool_sweeps(parser: argparse.ArgumentParser, seeds: list[int], sweeps: list[Sweep]) -> None:
     """Section 4 per seed, pooled and held out (the module docstring)."""
-    tables = [t for t, _, _ in sweeps]
-    units = {u for _, u, _ in sweeps}
+    tables = [t for t, _, _, _ in sweeps]
+    units = {u for _, u, _, _ in sweeps}
     if len(units) != 1:
         parser.error(f"the files use different sweep torque units: {sorted(units)}")
     if any(set(t) != set(tables[0]) or any(set(t[p]) != set(tables[0][p]) for p in t) for t in tables):
@@ -144,7 +146,7 @@ def pool_sweeps(parser: argparse.ArgumentParser, seeds: list[int], sweeps: list[
     users = tuple(next(iter(tables[0].values())))
     print(f"{len(tables)} sweeps, torque unit {units.pop()}, seeds {', '.join(map(str, seeds))}; users "
           f"{', '.join(users)}")
-    for seed, table, (_, _, slowed) in zip(seeds, tables, sweeps):
+    for seed, table, (_, _, slowed, _) in zip(seeds, tables, sweeps):
         name, _, gap = universal(table, users)
         print(f"  seed {seed}: closest to universal {name}, largest shortfall {gap:.2f} pp; "
               f"{format_slowed(slowed, table, explain=False)}")
@@ -156,12 +158,19 @@ def pool_sweeps(parser: argparse.ArgumentParser, seeds: list[int], sweeps: list[
     print(f"pooled (mean of {len(tables)}): closest to universal {name}, largest shortfall {gap:.2f} pp "
           f"({'>' if gap > PERSONALISATION_MARGIN_PP else '<='} {PERSONALISATION_MARGIN_PP:.0f} pp)")
     print("  bests: " + ", ".join(f"{u} {b[0]} ({b[1]:+.2f} %)" for u, b in best.items()))
-    slowed_cells = sorted({(r["user"], r["profile"]) for _, _, runs in sweeps for r in runs or ()})
-    if any(runs is None for _, _, runs in sweeps):
+    slowed_cells = sorted({(r["user"], r["profile"]) for _, _, runs, _ in sweeps for r in runs or ()})
+    if any(runs is None for _, _, runs, _ in sweeps):
         print("  pooled cells holding a slowed run: not known (some files do not record slowed runs)")
     else:
         print(f"  pooled cells holding a slowed run (validate_sim.SLOWED_RUN_FRACTION): "
               + (", ".join(f"{u} {p}" for u, p in slowed_cells) or "none"))
+    cots = [cot for _, _, _, cot in sweeps]
+    if any(cot is None or any(math.isnan(v) for row in cot.values() for v in row.values()) for cot in cots):
+        print("  pooled as net cost of transport: not known (some files do not record the runs' speeds)")
+    else:
+        name, best, gap = universal(mean_table(cots), users)
+        print(f"  pooled as net cost of transport (reported, not checked): closest to universal {name}, largest "
+              f"shortfall {gap:.2f} pp; bests " + ", ".join(f"{u} {b[0]} ({b[1]:+.2f} %)" for u, b in best.items()))
     for i, seed in enumerate(seeds):
         rest = mean_table([t for j, t in enumerate(tables) if j != i])
         name, gaps = held_out_shortfall(tables[i], rest, users)

@@ -11,10 +11,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import sweep_seeds
 
 
-def write(path: Path, seed: int, table: dict, unit: str = "limit", slowed: list | None = None) -> Path:
+def write(path: Path, seed: int, table: dict, unit: str = "limit", slowed: list | None = None,
+          cot: dict | None = None) -> Path:
     sweep = {"torque_unit": unit, "reduction_pct": table}
     if slowed is not None:
         sweep["slowed_runs"] = slowed
+    if cot is not None:
+        sweep["cost_of_transport_reduction_pct"] = cot
     path.write_text(json.dumps({"arguments": {"seed": seed}, "figures": {"4_personalisation": sweep}}))
     return path
 
@@ -118,6 +121,20 @@ def test_cli_names_the_pooled_cells_that_hold_a_slowed_run(tmp_path, capsys) -> 
     files[0] = str(write(tmp_path / "c.json", 0, SEED0))  # written before slowed runs were recorded
     assert sweep_seeds.main(files) == 0
     assert "pooled cells holding a slowed run: not known" in capsys.readouterr().out
+
+
+def test_cli_pools_the_cost_of_transport_only_where_every_file_records_it(tmp_path, capsys) -> None:
+    """Read as cost of transport, A's and B's bests swap sides with "mid" a 1 pp compromise (pooled over
+    the two files): the CLI names it; with one file lacking speeds it says so."""
+    cot = {"flex": {"A": 2.0, "B": 5.0}, "ext": {"A": 5.0, "B": 2.0}, "mid": {"A": 4.0, "B": 4.0}}
+    files = [str(write(tmp_path / "a.json", 0, SEED0, cot=cot)), str(write(tmp_path / "b.json", 1, SEED1, cot=cot))]
+    assert sweep_seeds.main(files) == 0
+    out = capsys.readouterr().out
+    assert ("pooled as net cost of transport (reported, not checked): closest to universal mid, largest "
+            "shortfall 1.00 pp; bests A ext (+5.00 %), B flex (+5.00 %)") in out
+    files[1] = str(write(tmp_path / "c.json", 1, SEED1))
+    assert sweep_seeds.main(files) == 0
+    assert "pooled as net cost of transport: not known" in capsys.readouterr().out
 
 
 def write_with_stairs(path: Path, seed: int, flat_p1: dict, stairs_p1: dict) -> Path:
