@@ -129,8 +129,9 @@ def test_a_reset_starts_mid_stride_without_a_torque_spike(user: str, p1_flat) ->
     """The first half second after a reset is no harsher than walking: before the reset followed the plan
     from 0.1 s before the start (``RESET_LEAD_S``), the trailing leg's swing began from a zero pose at
     rest, and 0.07-0.1 s after every reset the hip servo gave 360-380 Nm (about 100 W/kg). Since the trunk
-    balance runs at every physics step, P1's largest metabolic rate in the first half second (12.8 W/kg,
-    at the first footfall) is within 2 % of its largest in walking (12.7 W/kg); the bound allows 10 %."""
+    balance runs at every physics step, P1's largest metabolic rate in the first half second (14.7 W/kg,
+    at the first footfall; 12.8 before the calibration went from 0.25 to 0.29) is within 2 % of its
+    largest in walking (14.5 W/kg); the bound allows 10 %."""
     run = p1_flat if user == "P1" else walk(user, "flat", 8.0)
     start, walking = slice(0, 50), slice(200, 800)
     torque = np.abs(run["hip_tau"]).max(axis=1)

@@ -49,7 +49,7 @@ FATIGUE_CAPACITY_SHARE = 0.5
 """Share of fatigue that lowers torque capacity (the rest shows only in EMG amplitude)."""
 FATIGUE_RECOVERY_PER_S = 1.0 / 1800.0
 """Relative recovery rate of fatigue (1/s)."""
-METABOLIC_SCALE = 0.25
+METABOLIC_SCALE = 0.29
 """Calibration of the muscle terms: the joint-level model above, driven by the simulated user's
 tracking torques, overstates muscle work about four-fold (reflexive corrections do positive and
 negative work that real muscles partly store elastically). The scale brings unassisted level
@@ -58,7 +58,9 @@ measured 3.2-4.0 W/kg in the literature). It scales every muscle term alike, so 
 net effort are those of the model. Measured by benchmarks/validate_sim.py (section 3's zero run). It
 was 0.2 until the landing blend (``human.LANDING_BLEND_S``) removed the set-point jumps at landing,
 whose torque spikes the cubic activation cost had counted: P1's walk then measured 3.02 W/kg gross at
-0.2, against 3.39 before."""
+0.2, against 3.39 before. It was 0.25 until the trunk balance ran at every physics step
+(``trunk_balance.py``), which halved the hip torque's chatter: P1's walk then measured 3.17 W/kg gross
+(section 3's zero run, mean of seeds 0-2: 1.966 W/kg net), and 0.29 brings it back to about 3.5."""
 ACTIVATION_CAP = 1.5
 """Upper bound of a joint's activation (agonist plus co-contraction) relative to its capacity."""
 ACTIVATION_EXPONENT = 3.0
