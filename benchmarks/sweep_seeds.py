@@ -37,7 +37,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from validate_sim import PERSONALISATION_MARGIN_PP, closest_to_universal, format_slowed
+from validate_sim import PERSONALISATION_MARGIN_PP, closest_to_universal, format_slowed, has_nan
 
 Table = dict[str, dict[str, float]]
 
@@ -165,7 +165,7 @@ def pool_sweeps(parser: argparse.ArgumentParser, seeds: list[int], sweeps: list[
         print(f"  pooled cells holding a slowed run (validate_sim.SLOWED_RUN_FRACTION): "
               + (", ".join(f"{u} {p}" for u, p in slowed_cells) or "none"))
     cots = [cot for _, _, _, cot in sweeps]
-    if any(cot is None or any(math.isnan(v) for row in cot.values() for v in row.values()) for cot in cots):
+    if any(cot is None or has_nan(cot) for cot in cots):
         print("  pooled as net cost of transport: not known (some files do not record the runs' speeds)")
     else:
         name, best, gap = universal(mean_table(cots), users)

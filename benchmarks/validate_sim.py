@@ -1320,7 +1320,7 @@ def speed_tables(results: dict[str, dict[str, Any]], terrain: str, users: tuple[
                  grid: list[dict[str, Any]]) -> tuple[dict[str, dict[str, float]], dict[str, dict[str, float]]]:
     """Two {profile name: {user: %}} tables against the same user's zero-torque run: the change of mean
     speed over the averaging window, and the reduction of net cost of transport (net metabolic rate over
-    mean speed, J/(kg m)). NaN where a run failed or does not record its speed (files before 2026-12-18)."""
+    mean speed, J/(kg m)). NaN where a run failed or does not record its speed (files written before 9bfd824)."""
     change: dict[str, dict[str, float]] = {}
     cot: dict[str, dict[str, float]] = {}
     for p in grid:
@@ -1334,6 +1334,11 @@ def speed_tables(results: dict[str, dict[str, Any]], terrain: str, users: tuple[
             cot[p["name"]][user] = (reduction_pct(zero["net_metabolic_w_per_kg"] / v0,
                                                   run["net_metabolic_w_per_kg"] / v) if ok else math.nan)
     return change, cot
+
+
+def has_nan(table: dict[str, dict[str, float]]) -> bool:
+    """Whether any cell of a {profile: {user: value}} table is NaN (a failed or unrecorded run)."""
+    return any(math.isnan(v) for row in table.values() for v in row.values())
 
 
 def speed_changed_runs(change: dict[str, dict[str, float]]) -> list[dict[str, Any]]:
@@ -1410,7 +1415,7 @@ def section_sweep(results: dict[str, dict[str, Any]], unit: str) -> tuple[dict[s
     fig["speed_change_pct"] = change
     fig["speed_changed_runs"] = speed_changed_runs(change)
     fig["cost_of_transport_reduction_pct"] = cot
-    if not any(math.isnan(v) for row in cot.values() for v in row.values()):
+    if not has_nan(cot):
         cot_universal, cot_best, cot_shortfall = closest_to_universal(cot, SWEEP_USERS)
         fig["cost_of_transport"] = {
             "best": {u: {"profile": b[0], "reduction_pct": b[1]} for u, b in cot_best.items()},
