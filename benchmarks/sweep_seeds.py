@@ -37,7 +37,8 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from validate_sim import PERSONALISATION_MARGIN_PP, closest_to_universal, format_slowed, has_nan
+from validate_sim import (PERSONALISATION_MARGIN_PP, bests_record, closest_to_universal, format_bests,
+                          format_slowed, has_nan)
 
 Table = dict[str, dict[str, float]]
 
@@ -157,7 +158,7 @@ def pool_sweeps(parser: argparse.ArgumentParser, seeds: list[int], sweeps: list[
     name, best, gap = universal(pooled, users)
     print(f"pooled (mean of {len(tables)}): closest to universal {name}, largest shortfall {gap:.2f} pp "
           f"({'>' if gap > PERSONALISATION_MARGIN_PP else '<='} {PERSONALISATION_MARGIN_PP:.0f} pp)")
-    print("  bests: " + ", ".join(f"{u} {b[0]} ({b[1]:+.2f} %)" for u, b in best.items()))
+    print("  bests: " + format_bests(bests_record(best)))
     slowed_cells = sorted({(r["user"], r["profile"]) for _, _, runs, _ in sweeps for r in runs or ()})
     if any(runs is None for _, _, runs, _ in sweeps):
         print("  pooled cells holding a slowed run: not known (some files do not record slowed runs)")
@@ -170,7 +171,7 @@ def pool_sweeps(parser: argparse.ArgumentParser, seeds: list[int], sweeps: list[
     else:
         name, best, gap = universal(mean_table(cots), users)
         print(f"  pooled as net cost of transport (reported, not checked): closest to universal {name}, largest "
-              f"shortfall {gap:.2f} pp; bests " + ", ".join(f"{u} {b[0]} ({b[1]:+.2f} %)" for u, b in best.items()))
+              f"shortfall {gap:.2f} pp; bests " + format_bests(bests_record(best)))
     for i, seed in enumerate(seeds):
         rest = mean_table([t for j, t in enumerate(tables) if j != i])
         name, gaps = held_out_shortfall(tables[i], rest, users)

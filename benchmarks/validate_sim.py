@@ -1356,6 +1356,16 @@ def best_profiles(table: dict[str, dict[str, float]], users: tuple[str, ...]) ->
     return best
 
 
+def bests_record(best: dict[str, tuple[str, float]]) -> dict[str, dict[str, Any]]:
+    """``best_profiles``'s result as the JSON figures hold it: {user: {"profile", "reduction_pct"}}."""
+    return {u: {"profile": b[0], "reduction_pct": b[1]} for u, b in best.items()}
+
+
+def format_bests(bests: dict[str, dict[str, Any]]) -> str:
+    """One line of a ``bests_record``: each user's best profile and its reduction (%)."""
+    return ", ".join(f"{u} {b['profile']} ({b['reduction_pct']:+.2f} %)" for u, b in bests.items())
+
+
 def closest_to_universal(table: dict[str, dict[str, float]], users: tuple[str, ...]
                          ) -> tuple[str, dict[str, tuple[str, float]], dict[str, float]]:
     """The profile whose largest shortfall from a user's own best is smallest; the users' bests; and
@@ -1406,7 +1416,7 @@ def section_sweep(results: dict[str, dict[str, Any]], unit: str) -> tuple[dict[s
         raise MissingResult(f"{len(failed)} sweep runs failed, e.g. {failed[:3]}")
     universal, best, shortfall = closest_to_universal(table, SWEEP_USERS)
     fig = {"torque_unit": unit, "grid": grid, "reduction_pct": table,
-           "best": {u: {"profile": b[0], "reduction_pct": b[1]} for u, b in best.items()},
+           "best": bests_record(best),
            "largest_shortfall_pp": shortfall, "most_universal": universal,
            "noise_reference_pct": noise_reference(results, "flat", SWEEP_USERS),
            "falls": {u: sum(results[f"sweep/flat/{u}/{p}"]["falls"] for p in table) for u in SWEEP_USERS},
@@ -1418,7 +1428,7 @@ def section_sweep(results: dict[str, dict[str, Any]], unit: str) -> tuple[dict[s
     if not has_nan(cot):
         cot_universal, cot_best, cot_shortfall = closest_to_universal(cot, SWEEP_USERS)
         fig["cost_of_transport"] = {
-            "best": {u: {"profile": b[0], "reduction_pct": b[1]} for u, b in cot_best.items()},
+            "best": bests_record(cot_best),
             "most_universal": cot_universal, "largest_shortfall_pp": cot_shortfall[cot_universal]}
     check = Check("4", "personalisation: best single profile's shortfall",
                   f"{shortfall[universal]:.2f} pp ({universal})", f"> {PERSONALISATION_MARGIN_PP:.0f} pp",
@@ -1435,8 +1445,7 @@ def print_sweep(fig: dict[str, Any]) -> None:
     for name, row in fig["reduction_pct"].items():
         print("  " + f"{name:<20}" + "".join(f"{row[u]:7.2f}" for u in users)
               + f"{fig['largest_shortfall_pp'][name]:18.2f}")
-    print("  best: " + ", ".join(f"{u} {b['profile']} ({b['reduction_pct']:+.2f} %)"
-                                 for u, b in fig["best"].items()))
+    print("  best: " + format_bests(fig["best"]))
     print(f"  closest to universal: {fig['most_universal']} (largest shortfall "
           f"{fig['largest_shortfall_pp'][fig['most_universal']]:.2f} pp); falls per user over the sweep: "
           + ", ".join(f"{u} {n}" for u, n in fig["falls"].items()))
@@ -1463,7 +1472,7 @@ def print_speed_change(fig: dict[str, Any]) -> None:
     cot = fig.get("cost_of_transport")
     if cot:
         print("  read as net cost of transport (J/(kg m), reported, not checked): best "
-              + ", ".join(f"{u} {b['profile']} ({b['reduction_pct']:+.2f} %)" for u, b in cot["best"].items())
+              + format_bests(cot["best"])
               + f"; closest to universal {cot['most_universal']} (largest shortfall "
               f"{cot['largest_shortfall_pp']:.2f} pp)")
 
