@@ -80,14 +80,14 @@ def span_work(user: str, terrain: str, seconds: float,
     return sim.total_mass_kg, totals, moments
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--users", default="P1", help="comma-separated users (default: P1)")
     parser.add_argument("--terrain", default="stairs", choices=terrain_names())
     parser.add_argument("--seconds", type=float, default=200.0, help="simulated seconds per user")
     parser.add_argument("--seed", type=int, default=0, help="session seed")
     parser.add_argument("--moments", action="store_true", help="also print the hip moment by planner phase")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     users = comma_names(args.users, user_names(), "user")
     print(f"{args.terrain}, zero torque, {args.seconds:.0f} s per user, seed {args.seed}; J summed over "
           "each kind of span (first and last span of the walk left out)")

@@ -65,7 +65,7 @@ def span_means(task: tuple[str, str, str, dict[str, Any], int]) -> tuple[str, di
     return name, means
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     from olive_bench.specs import terrain_names, user_names
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -73,7 +73,7 @@ def main() -> None:
     parser.add_argument("--terrain", default="stairs", choices=terrain_names())
     parser.add_argument("--seed", type=int, default=0, help="validate_sim.py's --seed (default 0)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error(f"--workers must be at least 1; got {args.workers}")
     seed = task_seed(args.seed, f"sweep/{args.terrain}/{args.user}")  # section 5b's key on stairs
