@@ -7,11 +7,13 @@ seed that section uses for ``--seed``) and averages the gross metabolic rate ove
 ``SWEEP_WINDOW_S`` s separately for each kind of span (``info["terrain"]``: ``stairs_up``,
 ``stairs_down``, ``flat``) and for all of them. It prints each profile's reduction against the
 zero-torque run, per kind of span (%; the ranking is the same for net and gross rates, since every run
-shares the zero run's resting rate), and the best profile of each column. A diagnostic, not a check;
-a run that falls is reported and left out.
+shares the zero run's resting rate), and the best profile of each column. With several ``--seeds``
+it prints each seed's table and then their mean, cell by cell, with its best per column. A
+diagnostic, not a check; a run that falls is reported and left out (of the mean too).
 
     python benchmarks/span_sweep.py                     # P1, stairs, seed 0 (2.5 min wall on 2 workers)
-    python benchmarks/span_sweep.py --seed 1 --terrain course
+    python benchmarks/span_sweep.py --seeds 0,1,2       # three seeds and their mean (8 min)
+    python benchmarks/span_sweep.py --seeds 1 --terrain course
 """
 
 from __future__ import annotations
@@ -65,38 +67,65 @@ def span_means(task: tuple[str, str, str, dict[str, Any], int]) -> tuple[str, di
     return name, means
 
 
+def print_table(title: str, table: dict[str, dict[str, float] | None], labels: list[str]) -> None:
+    """Print ``table`` (profile -> reduction per label, fraction; None for a fall) and each column's best."""
+    print(f"{title}\n{'profile':24s} " + " ".join(f"{label:>11s}" for label in labels) +
+          "   (gross metabolic reduction against zero torque, %)")
+    for name, row in table.items():
+        cells = "fell" if row is None else " ".join(f"{100 * row[lb]:+11.2f}" for lb in labels)
+        print(f"{name:24s} {cells}")
+    for label in labels:
+        scored = {n: r[label] for n, r in table.items() if r is not None and label in r}
+        best = max(scored, key=scored.__getitem__)
+        print(f"best on {label:11s}: {best} ({100 * scored[best]:+.2f} %)")
+
+
+def reductions(results: dict[str, dict[str, float] | None]) -> dict[str, dict[str, float] | None]:
+    """Each profile's reduction (fraction) per span label against the ``zero`` run of ``results``."""
+    zero = results["zero"]
+    if zero is None:
+        raise SystemExit("the zero-torque run fell: no reference, no figures")
+    return {name: None if means is None else {lb: 1.0 - means[lb] / zero[lb] for lb in zero if lb in means}
+            for name, means in results.items() if name != "zero"}
+
+
 def main(argv: list[str] | None = None) -> None:
     from olive_bench.specs import terrain_names, user_names
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--user", default="P1", choices=user_names())
     parser.add_argument("--terrain", default="stairs", choices=terrain_names())
-    parser.add_argument("--seed", type=int, default=0, help="validate_sim.py's --seed (default 0)")
+    parser.add_argument("--seeds", default="0", help="comma-separated validate_sim.py --seed values (default 0)")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error(f"--workers must be at least 1; got {args.workers}")
-    seed = task_seed(args.seed, f"sweep/{args.terrain}/{args.user}")  # section 5b's key on stairs
+    try:
+        seeds = [int(x) for x in args.seeds.split(",") if x.strip()]
+    except ValueError:
+        parser.error(f"--seeds takes comma-separated integers; got {args.seeds!r}")
+    if not seeds:
+        parser.error(f"--seeds names no seed; got {args.seeds!r}")
     profiles = [("zero", {"kind": "zero"})] + [(p["name"], {"kind": "timing", **p}) for p in sweep_grid("limit")]
-    tasks = [(name, args.user, args.terrain, spec, seed) for name, spec in profiles]
-    print(f"{args.user} on {args.terrain}, {SWEEP_RUN_S:.0f} s per run, window the last {SWEEP_WINDOW_S:.0f} s, "
-          f"validate_sim --seed {args.seed}; {len(tasks)} runs on {args.workers} workers", flush=True)
-    with ProcessPoolExecutor(max_workers=args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        results = dict(pool.map(span_means, tasks))
-    zero = results.pop("zero")
-    if zero is None:
-        raise SystemExit("the zero-torque run fell: no reference, no figures")
-    labels = [ALL] + sorted(k for k in zero if k != ALL)
-    print(f"{'profile':24s} " + " ".join(f"{label:>11s}" for label in labels) +
-          "   (gross metabolic reduction against zero torque, %)")
-    for name, means in results.items():
-        row = "fell" if means is None else " ".join(f"{100 * (1 - means[lb] / zero[lb]):+11.2f}" for lb in labels)
-        print(f"{name:24s} {row}")
-    for label in labels:
-        scored = {n: 1 - m[label] / zero[label] for n, m in results.items() if m is not None and label in m}
-        best = max(scored, key=scored.__getitem__)
-        print(f"best on {label:11s}: {best} ({100 * scored[best]:+.2f} %)")
-
+    tables = []
+    labels: list[str] = []
+    for base in seeds:
+        seed = task_seed(base, f"sweep/{args.terrain}/{args.user}")  # section 5b's key on stairs
+        tasks = [(name, args.user, args.terrain, spec, seed) for name, spec in profiles]
+        print(f"{args.user} on {args.terrain}, {SWEEP_RUN_S:.0f} s per run, window the last {SWEEP_WINDOW_S:.0f} s, "
+              f"validate_sim --seed {base}; {len(tasks)} runs on {args.workers} workers", flush=True)
+        with ProcessPoolExecutor(max_workers=args.workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            table = reductions(dict(pool.map(span_means, tasks)))
+        labels = [ALL] + sorted({lb for row in table.values() if row for lb in row} - {ALL})
+        print_table(f"seed {base}", table, labels)
+        tables.append(table)
+    if len(tables) > 1:
+        mean: dict[str, dict[str, float] | None] = {}
+        for name in tables[0]:
+            rows = [t[name] for t in tables]
+            mean[name] = None if any(r is None for r in rows) else {
+                lb: sum(r[lb] for r in rows) / len(rows) for lb in labels if all(lb in r for r in rows)}
+        print_table(f"mean of seeds {', '.join(map(str, seeds))}", mean, labels)
 
 if __name__ == "__main__":
     main()

@@ -58,3 +58,15 @@ def test_bad_arguments_name_the_valid_choices(capsys):
     with pytest.raises(SystemExit):
         span_sweep.main(["--workers", "0"])
     assert "--workers must be at least 1; got 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        span_sweep.main(["--seeds", "0,x"])
+    assert "--seeds takes comma-separated integers; got '0,x'" in capsys.readouterr().err
+
+
+def test_span_reductions_are_against_the_zero_run_and_keep_falls_apart():
+    results = {"zero": {"all": 4.0, "stairs_up": 5.0}, "A": {"all": 3.0, "stairs_up": 5.5}, "B": None}
+    table = span_sweep.reductions(results)
+    assert set(table) == {"A", "B"} and table["B"] is None
+    assert table["A"] == pytest.approx({"all": 0.25, "stairs_up": -0.1})
+    with pytest.raises(SystemExit, match="zero-torque run fell"):
+        span_sweep.reductions({"zero": None, "A": {"all": 1.0}})

@@ -1,0 +1,147 @@
+"""Where the simulated user's metabolic cost comes from: joint, torque direction, heat or work, and phase.
+
+The effort model (``olive_bench/sim/physiology.py``) sums, over physics steps, sides and joints, a heat
+term (activation cubed, times muscle mass) and a work term (positive and negative joint power); each
+element's activation depends on that element's torque alone. The cost therefore splits exactly
+into parts. This script walks one user under zero torque (``--settle`` s, then ``--seconds``
+recorded), keeps every control period's inputs to the effort model, and re-evaluates them with the
+model's own ``step``, on a scratch copy at the same fatigue, once per part with every other element's
+torques set to zero:
+
+* per joint and torque direction (flexing: torque > 0; extending: torque <= 0), heat and work
+  (heat alone comes from the same call with the joint velocities set to zero);
+* the hips by the gait planner's phase of their leg (``BINS`` bins).
+
+It prints each part's mean rate (W/kg above basal) and its share of the muscle terms (the rate minus
+``BASAL_W_PER_KG``). A diagnostic, not a check: it shows which torques an assistance profile can save.
+
+    python benchmarks/effort_parts.py                        # P1, flat ground (about 15 s wall)
+    python benchmarks/effort_parts.py --user P4 --terrain stairs
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+
+import numpy as np
+
+from olive_bench.gl_backend import choose_gl_backend  # imports no MuJoCo: choose the backend first
+
+choose_gl_backend()
+
+from olive_bench.sim.physiology import BASAL_W_PER_KG, EffortModel  # noqa: E402
+
+JOINTS = ("hip", "knee", "ankle")
+BINS = 25
+"""Bins of the gait planner's phase for the hips (4 % of the cycle each)."""
+
+
+def record_periods(user: str, terrain: str, settle_s: float, seconds: float, seed: int
+                   ) -> tuple[EffortModel, list[tuple[np.ndarray, ...]]]:
+    """Walk under zero torque; return the user's effort model and, per recorded control period, its
+    inputs ``(tau, tau_servo, omega)`` (n, 2, 3), its fatigue (2,), the legs' planner phase (2,) and
+    the metabolic rate the simulator reported (W/kg)."""
+    from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
+
+    sim = ExoSimulator(user, terrain)
+    sim.reset(np.random.default_rng(seed))
+    effort = sim.effort
+    inner = effort.step
+    captured: list[tuple[np.ndarray, ...]] = []
+
+    def step(tau, tau_servo, omega, dt):
+        captured.append((tau.copy(), tau_servo.copy(), omega.copy(), effort.fatigue.copy()))
+        return inner(tau, tau_servo, omega, dt)
+
+    effort.step = step  # type: ignore[method-assign]
+    first = round(settle_s / CONTROL_PERIOD_S)
+    periods = []
+    for k in range(first + round(seconds / CONTROL_PERIOD_S)):
+        captured.clear()
+        out = sim.step(np.zeros(2))
+        if out.fall:
+            raise SystemExit(f"{user} fell on {terrain} at {sim.time:.2f} s: no figures")
+        if k >= first:
+            periods.append((*captured[0], np.asarray(out.gait_phase, dtype=float), out.metabolic_rate))
+    del effort.step  # back to the class's method (a copy of the model must not call this one's)
+    return effort, periods
+
+
+def part_rate(model: EffortModel, period: tuple[np.ndarray, ...], mask: np.ndarray, heat_only: bool) -> float:
+    """Rate above basal (W/kg) of the elements ``mask`` (2, 3) or (n, 2, 3) of one period, from the
+    model's own ``step`` on a scratch copy at the period's fatigue (the model is left unchanged)."""
+    tau, tau_servo, omega, fatigue = period[:4]
+    scratch = copy.copy(model)
+    scratch.fatigue = fatigue.copy()
+    scratch.reference_activation = None  # no fatigue accrues on the scratch copy
+    m = np.broadcast_to(mask, tau.shape)
+    w = np.zeros_like(omega) if heat_only else omega * m
+    rate, _, _ = scratch.step(tau * m, tau_servo * m, w, 0.01)
+    return rate - BASAL_W_PER_KG
+
+
+def parts(model: EffortModel, periods: list[tuple[np.ndarray, ...]]) -> dict[str, float]:
+    """Mean rate above basal (W/kg) of the whole cost (``total``), of each joint x direction split into
+    heat and work (``hip flexing heat``, ...), and of the hips by planner phase (``hip phase 4 %``, ...)."""
+    out: dict[str, float] = {}
+    count = len(periods)
+    full = np.ones((2, 3), dtype=bool)
+    out["total"] = sum(part_rate(model, p, full, False) for p in periods) / count
+    for j, joint in enumerate(JOINTS):
+        for name, sign in (("flexing", 1.0), ("extending", -1.0)):
+            heat = work = 0.0
+            for p in periods:
+                tau = p[0]
+                chosen = (tau > 0.0) if sign > 0 else (tau <= 0.0)
+                mask = np.zeros(tau.shape, dtype=bool)
+                mask[:, :, j] = chosen[:, :, j]
+                h = part_rate(model, p, mask, True)
+                heat += h
+                work += part_rate(model, p, mask, False) - h
+            out[f"{joint} {name} heat"] = heat / count
+            out[f"{joint} {name} work"] = work / count
+    width = 100 // BINS
+    for b in range(BINS):
+        out[f"hip phase {width * b} %"] = 0.0
+    for p in periods:
+        bins = (p[4] * BINS).astype(int) % BINS
+        for side in (0, 1):
+            mask = np.zeros((2, 3), dtype=bool)
+            mask[side, 0] = True
+            out[f"hip phase {width * bins[side]} %"] += part_rate(model, p, mask, False) / count
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    from olive_bench.specs import terrain_names, user_names
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--user", default="P1", choices=user_names())
+    ap.add_argument("--terrain", default="flat", choices=terrain_names())
+    ap.add_argument("--settle", type=float, default=10.0, help="walking before recording (s, default 10)")
+    ap.add_argument("--seconds", type=float, default=40.0, help="recorded walking (s, default 40)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the session (default 0)")
+    args = ap.parse_args(argv)
+    if args.seconds <= 0.0 or args.settle < 0.0:
+        ap.error(f"--seconds must be positive and --settle not negative; got {args.seconds} and {args.settle}")
+    model, periods = record_periods(args.user, args.terrain, args.settle, args.seconds, args.seed)
+    res = parts(model, periods)
+    total = res["total"]
+    print(f"{args.user} on {args.terrain}, zero torque, {args.seconds:.0f} s after {args.settle:.0f} s, seed "
+          f"{args.seed}: muscle terms {total:.3f} W/kg above basal ({BASAL_W_PER_KG} W/kg)")
+    for joint in JOINTS:
+        cells = []
+        for name in ("flexing", "extending"):
+            for kind in ("heat", "work"):
+                v = res[f"{joint} {name} {kind}"]
+                cells.append(f"{name} {kind} {v:.3f} W/kg ({100 * v / total:4.1f} %)")
+        print(f"  {joint:5s} " + ", ".join(cells))
+    hip = [(k.split()[-2], v) for k, v in res.items() if k.startswith("hip phase")]
+    print("  hips by planner phase (% of the muscle terms): " +
+          " ".join(f"{b}%:{100 * v / total:.1f}" for b, v in hip))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
