@@ -63,9 +63,9 @@ def span_work(user: str, terrain: str, seconds: float,
             raise SystemExit(f"{user} fell on {terrain} at {sim.time:.2f} s: no figures")
         dz = float(sim.data.qpos[iz]) - z0
         q = sim.joint_angles()
-        w = (out.human_joint_torque * (q - q_prev)).sum(axis=0)  # (3,) J, both legs
+        w = out.human_joint_torque * (q - q_prev)  # (2, 3) J per leg and joint
         q_prev = q
-        row = np.concatenate(([dz, float(out.guide_force[1]) * dz], w, np.maximum(w, 0.0)))
+        row = np.concatenate(([dz, float(out.guide_force[1]) * dz], w.sum(axis=0), np.maximum(w, 0.0).sum(axis=0)))
         if not spans or spans[-1][0] != out.terrain:
             spans.append((out.terrain, np.zeros_like(row)))
         spans[-1][1][:] += row
