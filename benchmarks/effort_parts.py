@@ -30,7 +30,13 @@ from olive_bench.gl_backend import choose_gl_backend  # imports no MuJoCo: choos
 
 choose_gl_backend()
 
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
 from olive_bench.sim.physiology import BASAL_W_PER_KG, EffortModel  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from gait_phases import add_walk_arguments  # noqa: E402
 
 JOINTS = ("hip", "knee", "ankle")
 BINS = 25
@@ -114,14 +120,8 @@ def parts(model: EffortModel, periods: list[tuple[np.ndarray, ...]]) -> dict[str
 
 
 def main(argv: list[str] | None = None) -> int:
-    from olive_bench.specs import terrain_names, user_names
-
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--user", default="P1", choices=user_names())
-    ap.add_argument("--terrain", default="flat", choices=terrain_names())
-    ap.add_argument("--settle", type=float, default=10.0, help="walking before recording (s, default 10)")
-    ap.add_argument("--seconds", type=float, default=40.0, help="recorded walking (s, default 40)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the session (default 0)")
+    add_walk_arguments(ap)
     args = ap.parse_args(argv)
     if args.seconds <= 0.0 or args.settle < 0.0:
         ap.error(f"--seconds must be positive and --settle not negative; got {args.seconds} and {args.settle}")

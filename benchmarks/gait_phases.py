@@ -101,16 +101,22 @@ def event_extreme(profile: np.ndarray, event: GaitEvent) -> tuple[float, float]:
     return float(values[k]), float(centres[inside[k]])
 
 
-def main(argv: list[str] | None = None) -> int:
-    from olive_bench.sim.simulator import CONTROL_PERIOD_S
+def add_walk_arguments(ap: argparse.ArgumentParser) -> None:
+    """The options of one recorded walk: ``--user``, ``--terrain``, ``--settle``, ``--seconds``, ``--seed``."""
     from olive_bench.specs import terrain_names, user_names
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--user", default="P1", choices=user_names())
     ap.add_argument("--terrain", default="flat", choices=terrain_names())
     ap.add_argument("--settle", type=float, default=10.0, help="walking before recording (s, default 10)")
     ap.add_argument("--seconds", type=float, default=40.0, help="recorded walking (s, default 40)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the session (default 0)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    from olive_bench.sim.simulator import CONTROL_PERIOD_S
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_walk_arguments(ap)
     ap.add_argument("--every", type=int, default=2, help="print every n-th phase bin (default 2)")
     ap.add_argument("--cycle", choices=("contact", "planner"), default="contact",
                     help="gait cycle: from foot contact (default, as a gait lab) or the planner's clock")
