@@ -29,10 +29,11 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from guide_catch import GRAVITY, comma_names  # noqa: E402  (chooses the GL backend before MuJoCo loads)
+from guide_catch import comma_names  # noqa: E402  (chooses the GL backend before MuJoCo loads)
 
 import numpy as np  # noqa: E402
 
+from olive_bench.sim.model import GRAVITY_MPS2  # noqa: E402  (the physics' own gravity)
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator  # noqa: E402
 from olive_bench.specs import terrain_names, user_names  # noqa: E402
 
@@ -94,7 +95,7 @@ def main(argv: list[str] | None = None) -> None:
     for user in users:
         mass, totals, moments = span_work(user, args.terrain, args.seconds, args.seed)
         for label, r in totals.items():
-            lifted = mass * GRAVITY * r[0]
+            lifted = mass * GRAVITY_MPS2 * r[0]
             share = f"{100 * r[1] / lifted:+6.1f} %" if abs(r[0]) > MIN_RISE_M else "   n/a"
             print(f"  {user:11s} {label:12s} pelvis {r[0]:+7.2f} m, m g dz {lifted:+7.0f} J; guide vertical work "
                   f"{r[1]:+6.0f} J ({share} of m g dz); joints net " +

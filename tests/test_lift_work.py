@@ -9,6 +9,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import lift_work
 import span_sweep
+from olive_bench.sim.model import GRAVITY_MPS2
 
 FLIGHT_RISE_M = 8 * 0.17
 """Rise of one flight of envs/terrains/stairs.toml (8 steps of 0.17 m)."""
@@ -25,7 +26,7 @@ def test_the_legs_not_the_guide_lift_the_body_up_a_flight(stairs_walk):
     up = totals["stairs_up"]
     rise, guide_work, net = up[0], up[1], up[2:5]
     assert rise == pytest.approx(FLIGHT_RISE_M, abs=0.05)
-    lifted = mass * lift_work.GRAVITY * rise
+    lifted = mass * GRAVITY_MPS2 * rise
     assert abs(guide_work) < 0.05 * lifted  # the guide holds the pelvis on its path, it does not raise it
     assert net.sum() > lifted  # the joints supply the potential energy and the losses on top
     assert net[1] > 0.0  # the knees extend under load going up
