@@ -25,11 +25,10 @@ choose_gl_backend()
 
 import numpy as np
 
+from olive_bench.sim.model import GRAVITY_MPS2  # the physics' own gravity
 from olive_bench.sim.progress import window_speeds
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
 from olive_bench.specs import terrain_names, user_names
-
-GRAVITY = 9.81
 
 
 def comma_names(text: str, valid: list[str], what: str) -> list[str]:
@@ -80,7 +79,7 @@ def walk(user: str, terrain: str, seed: int, seconds: float) -> Run:
         x[k + 1] = out.com[0]
         strikes += int(np.sum(out.heel_strike))
         fell = fell or bool(out.fall)
-    rms = 100 * float(np.sqrt(np.mean(np.square(vertical)))) / (sim.user.mass_kg * GRAVITY)
+    rms = 100 * float(np.sqrt(np.mean(np.square(vertical)))) / (sim.user.mass_kg * GRAVITY_MPS2)
     speeds = window_speeds(x, CONTROL_PERIOD_S, WINDOW_S)
     slowest = float(speeds.min()) if speeds.size else math.nan
     return Run(catches, active / steps, rms, fell, slowest, strikes, sim.planner.early_strikes - early_before)

@@ -107,6 +107,7 @@ from olive_bench.sim.gait_events import (
     phase_binned_mean,
     stance_fractions,
 )
+from olive_bench.sim.model import GRAVITY_MPS2  # the physics' own gravity
 from olive_bench.sim.progress import MIN_WINDOW_SPEED_MPS, STALL_WINDOW_S, window_speeds
 
 # ---------------------------------------------------------------------------- constants
@@ -114,7 +115,6 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_JSON = REPO_ROOT / "benchmarks" / "results" / "validate_sim.json"
 N_BINS = 50
 """Gait-phase bins of every phase-averaged profile (2 % of the gait cycle each)."""
-GRAVITY_M_PER_S2 = 9.81
 DEFAULT_MINUTES = 10.0
 QUICK_MINUTES = 1.0
 QUICK_USERS = ("P1", "Hemiparetic")
@@ -600,7 +600,7 @@ def task_gait(t: dict[str, Any]) -> dict[str, Any]:
     clock = contact_clock(s["foot_load"], s["episode"], s["phase"], CONTROL_PERIOD_S)
     contact_angle = leg_profiles(np.degrees(s["joint_angle"][:, :, 0]), clock["phase"])
     contact_moment = leg_profiles(s["hip_torque"], clock["phase"])
-    weight_n = r.mass_kg * GRAVITY_M_PER_S2
+    weight_n = r.mass_kg * GRAVITY_MPS2
     return {
         **_counts(r),
         "mass_kg": r.mass_kg,
