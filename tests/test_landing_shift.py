@@ -1,0 +1,62 @@
+"""benchmarks/landing_shift.py: it finds every re-anchored footfall and nothing else, and its argument errors."""
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import landing_shift
+from olive_bench.sim import human
+
+
+@dataclasses.dataclass
+class _Foot:
+    x: float
+
+
+def test_a_lap_moves_no_footfall_and_new_footfalls_are_not_shifts():
+    kept, moved, dropped = _Foot(1.0), _Foot(2.0), _Foot(3.0)
+    before = [(kept, kept.x), (moved, moved.x), (dropped, dropped.x)]
+    lap = 9.5
+    kept.x -= lap  # the walker was moved back one lap
+    moved.x += 0.04 - lap  # and this footfall re-anchored 4 cm on
+    now = [kept, moved, _Foot(4.0 - lap)]  # ``dropped`` was re-planned as a new footfall
+    assert landing_shift.moved_footfalls(before, now, lap) == [pytest.approx(0.04)]
+    assert landing_shift.moved_footfalls(before, now, 0.0) == [pytest.approx(-lap), pytest.approx(0.04 - lap)]
+
+
+def test_the_shifts_found_are_the_planners_own_re_anchorings(monkeypatch):
+    """Over a real walk (P6, whose feet land beyond their plan), the shifts read from outside the planner
+    are the ones ``GaitPlanner._reanchor`` made after the settling time, one for one and in order."""
+    made: list[float] = []
+    original = human.GaitPlanner._reanchor
+
+    def recording(self, i, actual_ankle_x, phase):
+        x0 = self.footfalls[i].x
+        original(self, i, actual_ankle_x, phase)
+        if self.footfalls[i].x != x0:
+            made.append(self.footfalls[i].x - x0)
+
+    monkeypatch.setattr(human.GaitPlanner, "_reanchor", recording)
+    w = landing_shift.walk("P6", "flat", None, seconds=16.0, settle=4.0, seed=0)
+    assert w.falls == 0 and 18 <= w.footfalls <= 30  # about 114 steps a minute, for 12 s
+    assert 10 <= len(w.shifts_m) <= w.footfalls  # most of P6's feet land off plan; none is counted twice
+    assert len(made) > len(w.shifts_m)  # some re-anchored in the first 4 s, which are left out
+    assert w.shifts_m == pytest.approx(made[-len(w.shifts_m):], abs=1e-12)
+    steps = np.array(w.shifts_m + [0.0] * (w.footfalls - len(w.shifts_m)))
+    assert w.shift_mean_m == pytest.approx(steps.mean()) and w.shift_sd_m == pytest.approx(steps.std())
+
+
+def test_bad_arguments_name_the_valid_choices(capsys):
+    with pytest.raises(SystemExit, match="unknown user 'Nobody'; valid choices: .*P1"):
+        landing_shift.main(["--users", "P1,Nobody"])
+    with pytest.raises(SystemExit, match=r"--swing-timing 0.5 is outside \[-0.1, 0.1\]"):
+        landing_shift.main(["--users", "P1", "--swing-timing", "0,0.5"])
+    with pytest.raises(SystemExit, match="comma-separated numbers, got 'early'"):
+        landing_shift.main(["--users", "P1", "--swing-timing", "early"])
+    with pytest.raises(SystemExit):
+        landing_shift.main(["--seconds", "5"])
+    assert "--seconds more than --settle + 10" in capsys.readouterr().err
