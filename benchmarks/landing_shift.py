@@ -17,8 +17,8 @@ and prints, over the walk after ``--settle`` seconds:
   not re-anchored and count as zero;
 * the guide's vertical force RMS (% of body weight).
 
-``--swing-timing`` puts each listed value of the gait trait ``swing_timing`` (the shift of the swing's
-knee and hip peaks, a fraction of the cycle) in place of the user's own, one run per value. A user
+``--swing-timing`` puts each listed value of the gait trait ``swing_timing`` (the shift of the swing
+knee's flexion peak, a fraction of the cycle) in place of the user's own, one run per value. A user
 spec changed this way has no stored motor memory: the simulator practises one in process first, which
 adds a few seconds per run. A diagnostic, not a check.
 

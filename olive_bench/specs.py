@@ -41,8 +41,9 @@ class GaitTraits:
     step_asymmetry: float
     """(right - left) / mean step time; positive: the right step takes longer."""
     swing_timing: float
-    """Shift of the swing's knee and hip flexion peaks (fraction of the gait cycle; normative 0): people
-    differ in when they pull the leg through, and so in when assistance helps them most."""
+    """Shift of the swing knee's flexion peak (fraction of the gait cycle; normative 0): people differ in
+    when they pull the leg through, and so in when assistance helps them most. The swing hip's peak is
+    the same for everyone (``olive_bench.sim.human.HIP_PEAK_PHASE``)."""
     step_length_cv: float
     """Stride-to-stride variability: coefficient of variation of the wanted step length off stairs, drawn
     per step from the session's seed (healthy adults about 0.02 including timing; see GaitPlanner)."""

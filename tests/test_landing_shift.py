@@ -29,8 +29,8 @@ def test_a_lap_moves_no_footfall_and_new_footfalls_are_not_shifts():
 
 
 def test_the_shifts_found_are_the_planners_own_re_anchorings(monkeypatch):
-    """Over a real walk (P6, whose feet land beyond their plan), the shifts read from outside the planner
-    are the ones ``GaitPlanner._reanchor`` made after the settling time, one for one and in order."""
+    """Over a real walk (P6, 16 s), the shifts read from outside the planner are the ones
+    ``GaitPlanner._reanchor`` made after the settling time, one for one and in order."""
     made: list[float] = []
     original = human.GaitPlanner._reanchor
 
@@ -43,7 +43,7 @@ def test_the_shifts_found_are_the_planners_own_re_anchorings(monkeypatch):
     monkeypatch.setattr(human.GaitPlanner, "_reanchor", recording)
     w = landing_shift.walk("P6", "flat", None, seconds=16.0, settle=4.0, seed=0)
     assert w.falls == 0 and 18 <= w.footfalls <= 30  # about 114 steps a minute, for 12 s
-    assert 10 <= len(w.shifts_m) <= w.footfalls  # most of P6's feet land off plan; none is counted twice
+    assert 5 <= len(w.shifts_m) <= w.footfalls  # many footfalls move by a centimetre or more; none twice
     assert len(made) > len(w.shifts_m)  # some re-anchored in the first 4 s, which are left out
     assert w.shifts_m == pytest.approx(made[-len(w.shifts_m):], abs=1e-12)
     steps = np.array(w.shifts_m + [0.0] * (w.footfalls - len(w.shifts_m)))

@@ -38,7 +38,7 @@ from olive_bench.specs import SEGMENT_KINDS, UserSpec
 
 _SLOPE, _STAIRS, _COBBLES = (SEGMENT_KINDS.index(k) for k in ("slope", "stairs", "cobbles"))
 _STAIR_MODES = (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("stairs_down"))
-_STAIRS_DOWN = GAIT_MODES.index("stairs_down")
+_STAIRS_UP = _STAIR_MODES[0]
 PHASE_BINS = 50
 """Phase resolution of the user's learned torque patterns (bins per stride)."""
 MAX_PELVIS_VERTICAL_SPEED = 0.3
@@ -66,12 +66,22 @@ the trailing leg's swing begins from its stance pose and rates. Without it the s
 pose at rest, 0.1 s after every reset the swing's clearance search raised P1's left knee set-point by
 0.47 rad in one control period, and the hip servo gave 378 Nm (a metabolic rate of 112 W/kg)."""
 LATE_LANDING_UNTIL = 0.25
-"""Going down stairs the foot is often still above its tread at the planned heel strike (9-12 cm behind its
-foothold on average, every user, ``benchmarks/torque_spikes.py`` on d64f848): it is re-anchored when it
-carries ``EARLY_STRIKE_LOAD_FRACTION`` of body weight, up to this phase of its cycle, instead of at the
-planned strike. Re-anchored at the planned strike, 14-28 of the 18-31 such footfalls of a minute were moved
-onto the tread above (+0.16 m), each with a jump of the stance set-points of up to 0.9 rad of knee in one
-control period and hip torques of 300-1700 Nm."""
+"""A foot still in the air at its planned heel strike is re-anchored where it lands, when it carries
+``EARLY_STRIKE_LOAD_FRACTION`` of body weight, up to this phase of its cycle, instead of where it is at
+the planned strike; on every kind of ground but a stair ascent, where the swing foot is placed onto its
+tread by inverse kinematics (``_stair_swing_foot``).
+
+Going down stairs the foot is often still above its tread at the planned heel strike (9-12 cm behind its
+foothold on average, every user, ``benchmarks/torque_spikes.py`` on d64f848); re-anchored at the planned
+strike, 14-28 of the 18-31 such footfalls of a minute were moved onto the tread above (+0.16 m), each with
+a jump of the stance set-points of up to 0.9 rad of knee in one control period and hip torques of
+300-1700 Nm. On level ground a late swing's foot (``swing_timing`` +0.03 and +0.04, P2 and P6, until
+2026-12-23) was still 1-1.5 cm above the ground and 4 cm past its foothold at the planned strike, moving
+forward: re-anchored there, every step moved the plan about 5 cm further on, and those users walked 9-11 %
+faster than their preferred speed at about twice the net metabolic rate of the others
+(``benchmarks/landing_shift.py``; figures in ``docs/simulator-changes.md``). Going up stairs, waiting for
+the load made P6 climb at 0.29-0.40 m/s in its slowest 10 s instead of 0.53 m/s (``guide_catch.py``, three
+seeds)."""
 MAX_REANCHOR_M = 0.15
 """Largest correction of a footfall to where the foot really landed (m)."""
 REANCHOR_THRESHOLD_M = 0.01
@@ -184,6 +194,13 @@ _KNEE_PEAK_RAD = tuple(np.radians([62.0, 95.0, 85.0, 66.0, 60.0]))
 """Peak swing knee flexion per gait mode (DOMAIN.md section 1: level 59-65 deg, stairs about 90-100)."""
 _HIP_OVERSHOOT_RAD = np.radians(3.0)
 """Late-swing hip flexion beyond the landing angle."""
+HIP_PEAK_PHASE = 0.88
+"""Phase of the swing hip's flexion peak, the same for every user (DOMAIN.md section 1: 87-90 %); the
+gait trait ``swing_timing`` moves the knee's peak only. Until 2026-12-23 it moved the hip's too: P6's peak
+at 0.92 left its hip retracting at the planned strike, 2 deg more flexed than its landing angle, and the
+foot landed 5 cm past its foothold. Re-anchoring only once the foot is loaded (``LATE_LANDING_UNTIL``)
+without this left P6 landing 4.8 cm past it at 4.26 W/kg net; with both, 1.2 cm at 2.98 W/kg (flat, zero
+torque, 60 s; 4.84 W/kg before either)."""
 _SWING_START_RATE = (4.0, 6.0, 2.0)
 """Largest joint rates (rad/s, hip, knee, ankle) carried from stance into the swing path."""
 LANDING_BLEND_S = 0.04
@@ -322,9 +339,10 @@ class GaitPlanner:
         self.level_step_m = g.speed_mps * self.level_step_s
         self.stance_fraction = g.stance_fraction
         self._preswing_start = g.stance_fraction - 0.1
-        # the user's own swing timing: when the knee and the hip reach their swing peaks
+        # the user's own swing timing: when the knee reaches its swing peak; the hip's peak stays at
+        # HIP_PEAK_PHASE for everyone (see there)
         self._knee_peak_phase = 0.72 + g.swing_timing
-        self._hip_peak_phase = 0.88 + g.swing_timing
+        self._hip_peak_phase = HIP_PEAK_PHASE
         self._clearance_end = 0.94 + max(g.swing_timing, 0.0)
         """Phase at which the wanted swing clearance has fallen to zero, later for a later swing: with 0.94
         for everyone, users whose swing is 3-4 % late stumbled on the slope ascent and slowed to a near
@@ -736,8 +754,8 @@ class GaitPlanner:
                 i = self._leg_index(tt, side) if replanned else leg_i[side]
                 f = self.footfalls[i]
                 loaded = self._loaded(foot_loads, side)
-                if t < f.t <= tt and f.mode == _STAIRS_DOWN and not loaded:
-                    self._landing_due[side] = f  # still above its tread: re-anchor it where it lands
+                if t < f.t <= tt and not loaded and f.mode != _STAIRS_UP:
+                    self._landing_due[side] = f  # still in the air: re-anchor it where it lands
                     continue
                 due = self._landing_due[side] is f
                 if due:
