@@ -69,7 +69,7 @@ LATE_LANDING_UNTIL = 0.25
 """A foot still in the air at its planned heel strike is re-anchored where it lands, when it carries
 ``EARLY_STRIKE_LOAD_FRACTION`` of body weight, up to this phase of its cycle, instead of where it is at
 the planned strike; on every kind of ground but a stair ascent, where the swing foot is placed onto its
-tread by inverse kinematics (``_stair_swing_foot``).
+tread by inverse kinematics (``_stair_swing_foot``), and cobblestones.
 
 Going down stairs the foot is often still above its tread at the planned heel strike (9-12 cm behind its
 foothold on average, every user, ``benchmarks/torque_spikes.py`` on d64f848); re-anchored at the planned
@@ -81,7 +81,8 @@ forward: re-anchored there, every step moved the plan about 5 cm further on, and
 faster than their preferred speed at about twice the net metabolic rate of the others
 (``benchmarks/landing_shift.py``; figures in ``docs/simulator-changes.md``). Going up stairs, waiting for
 the load made P6 climb at 0.29-0.40 m/s in its slowest 10 s instead of 0.53 m/s (``guide_catch.py``, three
-seeds)."""
+seeds). On cobblestones it made HeavyTall (random torque) and Older (zero torque) fall once each in the
+ten-minute walks of ``validate_sim.py`` section 2 (seed 0), where no walk fell before or falls without it."""
 MAX_REANCHOR_M = 0.15
 """Largest correction of a footfall to where the foot really landed (m)."""
 REANCHOR_THRESHOLD_M = 0.01
@@ -754,7 +755,7 @@ class GaitPlanner:
                 i = self._leg_index(tt, side) if replanned else leg_i[side]
                 f = self.footfalls[i]
                 loaded = self._loaded(foot_loads, side)
-                if t < f.t <= tt and not loaded and f.mode != _STAIRS_UP:
+                if t < f.t <= tt and not loaded and f.mode != _STAIRS_UP and not self._on_cobbles(f.x):
                     self._landing_due[side] = f  # still in the air: re-anchor it where it lands
                     continue
                 due = self._landing_due[side] is f
@@ -865,6 +866,10 @@ class GaitPlanner:
         self._prev_pelvis = list(pelvis)
         return GaitTargets(pelvis, dp, q_out, dq, (phase[0] % 1.0, phase[1] % 1.0), (stance[0], stance[1]),
                            (mode[0], mode[1]), (strike[0], strike[1]), (share[0], share[1]), (cop[0], cop[1]))
+
+    def _on_cobbles(self, x: float) -> bool:
+        """Whether the ground at ``x`` (m) is cobblestones."""
+        return bool(self.terrain.kind_code[self.terrain.index(np.array([x]))[0]] == _COBBLES)
 
     def _loaded(self, foot_loads: Sequence[float] | None, side: int) -> bool:
         """Whether foot ``side`` carries more than ``_landed_n`` (N); True where no loads are given."""
