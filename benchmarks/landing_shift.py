@@ -203,7 +203,8 @@ def main(argv: list[str] | None = None) -> int:
             print(format_row(w), flush=True)
     print(f"{time.perf_counter() - t0:.0f} s wall")
     if args.json:
-        payload = {"command": " ".join(sys.argv), "rows": [dataclasses.asdict(w) for w in rows]}
+        arguments = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
+        payload = {"command": " ".join(sys.argv), "arguments": arguments, "rows": [dataclasses.asdict(w) for w in rows]}
         args.json.write_text(json.dumps(payload, indent=1) + "\n")
     return 0
 
