@@ -136,7 +136,7 @@ def walk(user: str, terrain: str, swing_timing: float | None, seconds: float, se
     # a footfall not re-anchored landed within the threshold of its plan: it counts as a zero shift
     all_shifts = np.array(shifts + [0.0] * max(strikes - len(shifts), 0))
     walked_s = (n - first) * CONTROL_PERIOD_S
-    weight_n = sim.total_mass_kg * GRAVITY_MPS2
+    weight_n = sim.user.mass_kg * GRAVITY_MPS2  # body weight without the device, as guide_catch.py and validate_sim.py
     return Walk(user=user, terrain=terrain, swing_timing=float(spec.gait.swing_timing), seed=seed,
                 net_w_per_kg=float(net.mean()), window_low=float(windows.min()), window_high=float(windows.max()),
                 speed_mps=(x_end - x_start) / walked_s, preferred_mps=float(spec.gait.speed_mps),
