@@ -39,6 +39,9 @@ from olive_bench.specs import SEGMENT_KINDS, UserSpec
 _SLOPE, _STAIRS, _COBBLES = (SEGMENT_KINDS.index(k) for k in ("slope", "stairs", "cobbles"))
 _STAIR_MODES = (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("stairs_down"))
 _STAIRS_UP = _STAIR_MODES[0]
+_RE_ANCHOR_AT_STRIKE_MODES = (_STAIRS_UP, GAIT_MODES.index("slope_down"))
+"""Gait modes whose footfalls are re-anchored at the planned strike even with the foot in the air
+(``LATE_LANDING_UNTIL``)."""
 PHASE_BINS = 50
 """Phase resolution of the user's learned torque patterns (bins per stride)."""
 MAX_PELVIS_VERTICAL_SPEED = 0.3
@@ -69,7 +72,8 @@ LATE_LANDING_UNTIL = 0.25
 """A foot still in the air at its planned heel strike is re-anchored where it lands, when it carries
 ``EARLY_STRIKE_LOAD_FRACTION`` of body weight, up to this phase of its cycle, instead of where it is at
 the planned strike; on every kind of ground but a stair ascent, where the swing foot is placed onto its
-tread by inverse kinematics (``_stair_swing_foot``), and cobblestones.
+tread by inverse kinematics (``_stair_swing_foot``), a slope descent and cobblestones
+(``_RE_ANCHOR_AT_STRIKE_MODES``, ``_on_cobbles``).
 
 Going down stairs the foot is often still above its tread at the planned heel strike (9-12 cm behind its
 foothold on average, every user, ``benchmarks/torque_spikes.py`` on d64f848); re-anchored at the planned
@@ -82,7 +86,11 @@ faster than their preferred speed at about twice the net metabolic rate of the o
 (``benchmarks/landing_shift.py``; figures in ``docs/simulator-changes.md``). Going up stairs, waiting for
 the load made P6 climb at 0.29-0.40 m/s in its slowest 10 s instead of 0.53 m/s (``guide_catch.py``, three
 seeds). On cobblestones it made HeavyTall (random torque) and Older (zero torque) fall once each in the
-ten-minute walks of ``validate_sim.py`` section 2 (seed 0), where no walk fell before or falls without it."""
+ten-minute walks of ``validate_sim.py`` section 2 (seed 0), where no walk fell before or falls without it.
+On the 8 deg descent the foot touches down 4-8 % of a cycle after its planned strike; waiting for its
+load there made 14-40 of every user's 35-43 slope-descent landings in 70 s lift off again within 0.1 s
+(P1 36 of 40), against 0-2 when re-anchored at the planned strike, and P1's descent cost 5.43 W/kg
+against 4.77 (zero torque, seed 0; ``benchmarks/torque_spikes.py`` counts these re-lifts)."""
 MAX_REANCHOR_M = 0.15
 """Largest correction of a footfall to where the foot really landed (m)."""
 REANCHOR_THRESHOLD_M = 0.01
@@ -755,7 +763,7 @@ class GaitPlanner:
                 i = self._leg_index(tt, side) if replanned else leg_i[side]
                 f = self.footfalls[i]
                 loaded = self._loaded(foot_loads, side)
-                if t < f.t <= tt and not loaded and f.mode != _STAIRS_UP and not self._on_cobbles(f.x):
+                if t < f.t <= tt and not loaded and f.mode not in _RE_ANCHOR_AT_STRIKE_MODES and not self._on_cobbles(f.x):
                     self._landing_due[side] = f  # still in the air: re-anchor it where it lands
                     continue
                 due = self._landing_due[side] is f
@@ -868,8 +876,8 @@ class GaitPlanner:
                            (mode[0], mode[1]), (strike[0], strike[1]), (share[0], share[1]), (cop[0], cop[1]))
 
     def _on_cobbles(self, x: float) -> bool:
-        """Whether the ground at ``x`` (m) is cobblestones."""
-        return bool(self.terrain.kind_code[self.terrain.index(np.array([x]))[0]] == _COBBLES)
+        """Whether the ground at ``x`` (m) is cobblestones (the segment there, as ``_swing_clearance`` reads it)."""
+        return self.terrain.span_at(x).segment.kind == "cobbles"
 
     def _loaded(self, foot_loads: Sequence[float] | None, side: int) -> bool:
         """Whether foot ``side`` carries more than ``_landed_n`` (N); True where no loads are given."""
