@@ -88,9 +88,10 @@ the load made P6 climb at 0.29-0.40 m/s in its slowest 10 s instead of 0.53 m/s 
 seeds). On cobblestones it made HeavyTall (random torque) and Older (zero torque) fall once each in the
 ten-minute walks of ``validate_sim.py`` section 2 (seed 0), where no walk fell before or falls without it.
 On the 8 deg descent the foot touches down 4-8 % of a cycle after its planned strike; waiting for its
-load there made 14-40 of every user's 35-43 slope-descent landings in 70 s lift off again within 0.1 s
-(P1 36 of 40), against 0-2 when re-anchored at the planned strike, and P1's descent cost 5.43 W/kg
-against 4.77 (zero torque, seed 0; ``benchmarks/torque_spikes.py`` counts these re-lifts)."""
+load there made up to 40 of a user's 35-51 descent landings of a minute lift off again within 0.1 s
+(P1 36 of 40, P4 40 of 40, Hemiparetic 0 of 51), against 0-2 when re-anchored at the planned strike,
+and P1's descent cost 5.43 W/kg against 4.77 over 70 s (zero torque, seed 0; ``benchmarks/torque_spikes.py``
+counts these re-lifts; ``tests/test_slope_landings.py``)."""
 MAX_REANCHOR_M = 0.15
 """Largest correction of a footfall to where the foot really landed (m)."""
 REANCHOR_THRESHOLD_M = 0.01
