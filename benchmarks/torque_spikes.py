@@ -12,7 +12,8 @@ from a reset on each terrain under zero torque (one session, ``--seed``) and pri
   alternates by +/- a from period to period has 4 a;
 * the pelvis guide's RMS vertical force over the run (% of body weight);
 * landings (a foot's contact force above ``CONTACT_THRESHOLD_N`` after at least ``AIRBORNE_S`` in the air,
-  from 2 s on) and how many of them lifted off again (below the threshold) within ``RELIFT_S``;
+  from 2 s on) and how many of them lifted off again (below the threshold) within ``RELIFT_S``, in all and
+  per terrain label under the pelvis at the landing (``relifted_by_terrain``: slope_up, slope_down, ...);
 * per gait mode, the footfalls re-anchored to where the foot was (``GaitPlanner._reanchor``): how many,
   the mean of the foot's actual minus planned ankle position there (cm), and how many the re-anchoring
   moved up by more than ``TREAD_UP_M`` (a stair tread: the footfall was re-planned on the tread above).
@@ -62,6 +63,21 @@ def chatter(torque: np.ndarray, restarts: np.ndarray) -> float:
     return float(d2[~spans].mean()) if (~spans).any() else float("nan")
 
 
+def relifts_by_label(loaded: np.ndarray, labels: list[str], first: int, airborne_steps: int,
+                     hold_steps: int) -> dict[str, dict[str, int]]:
+    """The landings and re-lifts of ``landings_and_relifts`` (same arguments), split by ``labels`` (n,),
+    the terrain label of each step: {label: {"landings": n, "relifted": m}} for each label landed on."""
+    out: dict[str, dict[str, int]] = {}
+    for side in range(loaded.shape[1]):
+        col = loaded[:, side]
+        for k in range(max(first, airborne_steps), len(col) - hold_steps):
+            if col[k] and not col[k - airborne_steps:k].any():
+                n = out.setdefault(labels[k], {"landings": 0, "relifted": 0})
+                n["landings"] += 1
+                n["relifted"] += int(not col[k:k + hold_steps].all())
+    return dict(sorted(out.items()))
+
+
 def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
     """One zero-torque session of ``seconds`` from a reset; the figures listed in the module docstring."""
     sim = ExoSimulator(user, terrain)
@@ -83,6 +99,7 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
     hip, metabolic, guide_z = np.empty((n, 2)), np.empty(n), np.empty(n)
     restarts = np.zeros(n, dtype=bool)
     loaded = np.zeros((n, 2), dtype=bool)
+    labels: list[str] = []
     falls = 0
     for k in range(n):
         out = sim.step(np.zeros(2))
@@ -90,6 +107,7 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
         hip[k] = out.human_hip_torque
         metabolic[k] = out.metabolic_rate
         guide_z[k] = out.guide_force[1]
+        labels.append(out.terrain)
         if out.fall:
             falls += 1
             sim.reset(np.random.default_rng([seed, falls]))
@@ -97,8 +115,8 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
                 restarts[k + 1] = True
     torque = np.abs(hip).max(axis=1)  # the larger leg's |hip torque| per step (Nm)
     start, steady = slice(0, round(START_S / CONTROL_PERIOD_S)), slice(round(STEADY_FROM_S / CONTROL_PERIOD_S), n)
-    n_landings, relifted = landings_and_relifts(loaded, steady.start, round(AIRBORNE_S / CONTROL_PERIOD_S),
-                                                round(RELIFT_S / CONTROL_PERIOD_S))
+    landing_args = (steady.start, round(AIRBORNE_S / CONTROL_PERIOD_S), round(RELIFT_S / CONTROL_PERIOD_S))
+    n_landings, relifted = landings_and_relifts(loaded, *landing_args)
     modes = {}
     for m, name in enumerate(GAIT_MODES):
         rows = [(dx, dz) for mode, dx, dz in landings if mode == m]
@@ -117,6 +135,7 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
         "hip_rms_nm_per_kg": float(np.sqrt(np.mean(hip[steady] ** 2))) / mass,
         "guide_vertical_rms_pct_bw": float(100 * np.sqrt(np.mean(guide_z**2)) / (mass * GRAVITY_MPS2)),
         "landings": n_landings, "relifted": relifted,
+        "relifted_by_terrain": relifts_by_label(loaded, labels, *landing_args),
         "modes": modes,
     }
 
@@ -138,13 +157,14 @@ def main(argv: list[str] | None = None) -> int:
           f"'up': footfalls re-anchored > {100 * TREAD_UP_M:g} cm higher")
     print(f"{'user':12s} {'terrain':8s} {'start max Nm':>12s} {'W/kg':>6s} {'max Nm':>7s} {'p99 Nm':>7s} {'spikes':>6s} "
           f"{'W/kg':>5s} {'chatter':>7s} {'RMS':>5s} {'guide %BW':>9s} {'landings':>8s} {'relifted':>8s} falls  "
-          f"re-anchored footfalls per mode (n, mean offset cm, up)")
+          f"re-anchored footfalls per mode (n, mean offset cm, up) | relifted per terrain label (of landings)")
     runs = []
     for terrain in terrains:
         for user in users:
             r = measure(user, terrain, args.seconds, args.seed)
             runs.append(r)
             modes = "; ".join(f"{m} {v['landings']}, {v['mean_offset_cm']:+.1f}, {v['moved_up']}" for m, v in r["modes"].items())
+            modes += " | " + ", ".join(f"{lab} {v['relifted']}/{v['landings']}" for lab, v in r["relifted_by_terrain"].items())
             print(f"{user:12s} {terrain:8s} {r['start_max_torque_nm']:12.0f} {r['start_max_metabolic']:6.1f} "
                   f"{r['steady_max_torque_nm']:7.0f} {r['steady_p99_torque_nm']:7.0f} {r['spike_steps']:6d} "
                   f"{r['steady_mean_metabolic']:5.2f} {r['chatter_nm_per_kg']:7.3f} {r['hip_rms_nm_per_kg']:5.3f} "
