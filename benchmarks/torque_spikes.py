@@ -164,7 +164,8 @@ def main(argv: list[str] | None = None) -> int:
             r = measure(user, terrain, args.seconds, args.seed)
             runs.append(r)
             modes = "; ".join(f"{m} {v['landings']}, {v['mean_offset_cm']:+.1f}, {v['moved_up']}" for m, v in r["modes"].items())
-            modes += " | " + ", ".join(f"{lab} {v['relifted']}/{v['landings']}" for lab, v in r["relifted_by_terrain"].items())
+            modes += " | " + ", ".join(f"{lab} {v['relifted']}/{v['landings']}"
+                                       for lab, v in r["relifted_by_terrain"].items())
             print(f"{user:12s} {terrain:8s} {r['start_max_torque_nm']:12.0f} {r['start_max_metabolic']:6.1f} "
                   f"{r['steady_max_torque_nm']:7.0f} {r['steady_p99_torque_nm']:7.0f} {r['spike_steps']:6d} "
                   f"{r['steady_mean_metabolic']:5.2f} {r['chatter_nm_per_kg']:7.3f} {r['hip_rms_nm_per_kg']:5.3f} "

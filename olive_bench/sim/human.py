@@ -73,7 +73,7 @@ LATE_LANDING_UNTIL = 0.25
 ``EARLY_STRIKE_LOAD_FRACTION`` of body weight, up to this phase of its cycle, instead of where it is at
 the planned strike; on every kind of ground but a stair ascent, where the swing foot is placed onto its
 tread by inverse kinematics (``_stair_swing_foot``), a slope descent and cobblestones
-(``_RE_ANCHOR_AT_STRIKE_MODES``, ``_on_cobbles``).
+(``GaitPlanner._re_anchors_at_strike``).
 
 Going down stairs the foot is often still above its tread at the planned heel strike (9-12 cm behind its
 foothold on average, every user, ``benchmarks/torque_spikes.py`` on d64f848); re-anchored at the planned
@@ -764,7 +764,7 @@ class GaitPlanner:
                 i = self._leg_index(tt, side) if replanned else leg_i[side]
                 f = self.footfalls[i]
                 loaded = self._loaded(foot_loads, side)
-                if t < f.t <= tt and not loaded and f.mode not in _RE_ANCHOR_AT_STRIKE_MODES and not self._on_cobbles(f.x):
+                if t < f.t <= tt and not loaded and not self._re_anchors_at_strike(f):
                     self._landing_due[side] = f  # still in the air: re-anchor it where it lands
                     continue
                 due = self._landing_due[side] is f
@@ -876,9 +876,11 @@ class GaitPlanner:
         return GaitTargets(pelvis, dp, q_out, dq, (phase[0] % 1.0, phase[1] % 1.0), (stance[0], stance[1]),
                            (mode[0], mode[1]), (strike[0], strike[1]), (share[0], share[1]), (cop[0], cop[1]))
 
-    def _on_cobbles(self, x: float) -> bool:
-        """Whether the ground at ``x`` (m) is cobblestones (the segment there, as ``_swing_clearance`` reads it)."""
-        return self.terrain.span_at(x).segment.kind == "cobbles"
+    def _re_anchors_at_strike(self, f: Footfall) -> bool:
+        """Whether footfall ``f`` is re-anchored at its planned strike even with the foot still in the air
+        (``LATE_LANDING_UNTIL``): in the modes of ``_RE_ANCHOR_AT_STRIKE_MODES``, and on cobblestones (the
+        segment under the foothold, as ``_swing_clearance`` reads it)."""
+        return f.mode in _RE_ANCHOR_AT_STRIKE_MODES or self.terrain.span_at(f.x).segment.kind == "cobbles"
 
     def _loaded(self, foot_loads: Sequence[float] | None, side: int) -> bool:
         """Whether foot ``side`` carries more than ``_landed_n`` (N); True where no loads are given."""
