@@ -35,7 +35,7 @@ choose_gl_backend()
 
 import numpy as np
 
-from olive_bench.sim.gait_events import CONTACT_THRESHOLD_N, landings_and_relifts
+from olive_bench.sim.gait_events import CONTACT_THRESHOLD_N, landing_steps, landings_and_relifts
 from olive_bench.sim.human import GAIT_MODES
 from olive_bench.sim.model import GRAVITY_MPS2
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
@@ -65,16 +65,13 @@ def chatter(torque: np.ndarray, restarts: np.ndarray) -> float:
 
 def relifts_by_label(loaded: np.ndarray, labels: list[str], first: int, airborne_steps: int,
                      hold_steps: int) -> dict[str, dict[str, int]]:
-    """The landings and re-lifts of ``landings_and_relifts`` (same arguments), split by ``labels`` (n,),
-    the terrain label of each step: {label: {"landings": n, "relifted": m}} for each label landed on."""
+    """The landings and re-lifts of ``landing_steps`` (same arguments), split by ``labels`` (n,), the
+    terrain label of each step: {label: {"landings": n, "relifted": m}} for each label landed on."""
     out: dict[str, dict[str, int]] = {}
-    for side in range(loaded.shape[1]):
-        col = loaded[:, side]
-        for k in range(max(first, airborne_steps), len(col) - hold_steps):
-            if col[k] and not col[k - airborne_steps:k].any():
-                n = out.setdefault(labels[k], {"landings": 0, "relifted": 0})
-                n["landings"] += 1
-                n["relifted"] += int(not col[k:k + hold_steps].all())
+    for k, lifted in landing_steps(loaded, first, airborne_steps, hold_steps):
+        n = out.setdefault(labels[k], {"landings": 0, "relifted": 0})
+        n["landings"] += 1
+        n["relifted"] += int(lifted)
     return dict(sorted(out.items()))
 
 

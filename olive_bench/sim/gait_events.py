@@ -93,9 +93,9 @@ def contact_events(loaded: np.ndarray, min_unloaded_steps: int) -> tuple[np.ndar
     return np.array(starts, dtype=int), np.array(offs, dtype=int)
 
 
-def landings_and_relifts(loaded: np.ndarray, first: int, airborne_steps: int, hold_steps: int
-                         ) -> tuple[int, int]:
-    """Landings of both feet and how many of them lifted off again.
+def landing_steps(loaded: np.ndarray, first: int, airborne_steps: int, hold_steps: int
+                  ) -> list[tuple[int, bool]]:
+    """Every landing of either foot: (step, whether it lifted off again), foot by foot in step order.
 
     Args:
         loaded: (n, 2) bool, whether each foot's load exceeds ``CONTACT_THRESHOLD_N`` at each step.
@@ -103,18 +103,21 @@ def landings_and_relifts(loaded: np.ndarray, first: int, airborne_steps: int, ho
         airborne_steps: unloaded steps needed just before a loaded step for it to be a landing.
         hold_steps: a landing whose foot is unloaded at any of its first ``hold_steps`` steps (the
             landing step included) lifted off again.
-
-    Returns:
-        the number of landings and the number of those that lifted off again.
     """
-    landings = relifted = 0
+    out = []
     for side in range(loaded.shape[1]):
         col = loaded[:, side]
         for k in range(max(first, airborne_steps), len(col) - hold_steps):
             if col[k] and not col[k - airborne_steps:k].any():
-                landings += 1
-                relifted += not col[k:k + hold_steps].all()
-    return landings, relifted
+                out.append((k, not col[k:k + hold_steps].all()))
+    return out
+
+
+def landings_and_relifts(loaded: np.ndarray, first: int, airborne_steps: int, hold_steps: int
+                         ) -> tuple[int, int]:
+    """The number of landings of both feet and of those that lifted off again (``landing_steps``)."""
+    steps = landing_steps(loaded, first, airborne_steps, hold_steps)
+    return len(steps), sum(lifted for _, lifted in steps)
 
 
 def cycle_phase(n: int, initial_contacts: np.ndarray) -> np.ndarray:

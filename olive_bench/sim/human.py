@@ -38,8 +38,7 @@ from olive_bench.specs import SEGMENT_KINDS, UserSpec
 
 _SLOPE, _STAIRS, _COBBLES = (SEGMENT_KINDS.index(k) for k in ("slope", "stairs", "cobbles"))
 _STAIR_MODES = (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("stairs_down"))
-_STAIRS_UP = _STAIR_MODES[0]
-_RE_ANCHOR_AT_STRIKE_MODES = (_STAIRS_UP, GAIT_MODES.index("slope_down"))
+_RE_ANCHOR_AT_STRIKE_MODES = (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("slope_down"))
 """Gait modes whose footfalls are re-anchored at the planned strike even with the foot in the air
 (``LATE_LANDING_UNTIL``)."""
 PHASE_BINS = 50
