@@ -2,7 +2,8 @@
 
 Each cell is ``user/terrain/condition`` (condition: zero, random, adversarial); the default list is
 every cobblestone cell plus the stair, course and slope cells that have failed before. Prints the falls,
-NaN steps and MuJoCo warnings of each cell; two worker processes.
+NaN steps, MuJoCo warnings, slowest 30 s window of forward speed and stalled windows (section 2's two
+checks) of each cell; two worker processes.
 
     MUJOCO_GL=egl python benchmarks/robustness_cells.py                        # the default cells
     MUJOCO_GL=egl python benchmarks/robustness_cells.py P2/uneven/zero P4/course/zero
@@ -11,6 +12,7 @@ NaN steps and MuJoCo warnings of each cell; two worker processes.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -66,12 +68,17 @@ def main(argv: list[str] | None = None) -> None:
                              "stair, course and slope cells that have failed before)")
     cells = parser.parse_args(argv).cells or DEFAULT_CELLS
     with ProcessPoolExecutor(2) as pool:
-        total = 0
+        total = stalled = 0
+        slowest = math.inf
         for key, counts, wall in pool.map(cell, cells):
             total += counts["falls"] + counts["nans"] + counts["warnings"]
+            stalled += counts["stalled_windows"]
+            slowest = min(slowest, counts["slowest_window_mps"])
             print(f"{key:40s} falls {counts['falls']:3d}  NaN {counts['nans']}  warnings {counts['warnings']}  "
-                  f"({wall:.0f} s wall)", flush=True)
-    print(f"{len(cells)} cells, {total} falls + NaN + warnings in all")
+                  f"slowest 30 s {counts['slowest_window_mps']:.2f} m/s  stalled {counts['stalled_windows']}"
+                  f"  ({wall:.0f} s wall)", flush=True)
+    print(f"{len(cells)} cells, {total} falls + NaN + warnings in all; {stalled} stalled windows, "
+          f"slowest {slowest:.2f} m/s")
 
 
 if __name__ == "__main__":

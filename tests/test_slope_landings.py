@@ -1,4 +1,4 @@
-"""Going down the 8 deg slope the feet land and stay down; ``torque_spikes.py``'s per-terrain re-lift counts."""
+"""Up and down the 8 deg slope the feet land and stay down; ``torque_spikes.py``'s per-terrain re-lift counts."""
 
 import sys
 from pathlib import Path
@@ -21,17 +21,20 @@ def test_relifts_by_label_split_the_totals_by_the_landing_steps_label():
     assert total == (sum(v["landings"] for v in split.values()), sum(v["relifted"] for v in split.values()))
 
 
-@pytest.mark.parametrize("user", ["P1", "P4"])
-def test_slope_descent_landings_do_not_lift_off_again(user):
+@pytest.mark.parametrize("user", ["P1", "P2", "P4", "HeavyTall"])
+def test_slope_landings_do_not_lift_off_again(user):
     """Until 34e6d5f the planner waited for a descending foot's load before re-anchoring its footfall
     (the foot touches down 4-8 % of a cycle after its planned strike), and most descent landings lifted
-    off again within 0.1 s: 36 of P1's 40 in a minute, 40 of P4's 40. Re-anchored at the planned strike,
-    0 of their 20 in these 40 s."""
+    off again within 0.1 s: 36 of P1's 40 in a minute, 40 of P4's 40. Going up, until the swing foot came
+    down onto the incline from above (``human.SLOPE_UP_DESCENT_MPS``), it hit the slope early and
+    bounced: in these 40 s 26 of P1's 40 ascent landings, 39 of P2's 41, 21 of P4's 40 and 37 of
+    HeavyTall's 37. Now 0-1 of 38-43 up and 0 of 19-20 down."""
     r = torque_spikes.measure(user, "slope", 40.0, 0)
     assert r["falls"] == 0
     split = r["relifted_by_terrain"]
     assert sum(v["landings"] for v in split.values()) == r["landings"]
     assert sum(v["relifted"] for v in split.values()) == r["relifted"]
-    down = split["slope_down"]
-    assert down["landings"] >= 15  # about 20 descent steps in the first 40 s
+    up, down = split["slope_up"], split["slope_down"]
+    assert up["landings"] >= 30 and down["landings"] >= 15  # about 40 ascent and 20 descent steps in 40 s
+    assert up["relifted"] <= 0.15 * up["landings"]
     assert down["relifted"] <= 0.15 * down["landings"]

@@ -38,6 +38,7 @@ from olive_bench.specs import SEGMENT_KINDS, UserSpec
 
 _SLOPE, _STAIRS, _COBBLES = (SEGMENT_KINDS.index(k) for k in ("slope", "stairs", "cobbles"))
 _STAIR_MODES = (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("stairs_down"))
+_SLOPE_UP = GAIT_MODES.index("slope_up")
 _RE_ANCHOR_AT_STRIKE_MODES = (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("slope_down"))
 """Gait modes whose footfalls are re-anchored at the planned strike even with the foot in the air
 (``LATE_LANDING_UNTIL``)."""
@@ -91,6 +92,19 @@ load there made up to 40 of a user's 35-51 descent landings of a minute lift off
 (P1 36 of 40, P4 40 of 40, Hemiparetic 0 of 51), against 0-2 when re-anchored at the planned strike,
 and P1's descent cost 5.43 W/kg against 4.77 over 70 s (zero torque, seed 0; ``benchmarks/torque_spikes.py``
 counts these re-lifts; ``tests/test_slope_landings.py``)."""
+SLOPE_UP_DESCENT_MPS = 0.3
+"""Going up a slope, from mid-swing the swing foot's lowest sole point stays at least this speed (m/s)
+times the gait-clock time left to its planned strike above the surface (and no higher than the swing's
+clearance demands): it comes down onto the rising ground from above, as on level ground. Without it the
+joint-space swing path, shaped for level ground, cut into the incline 4-8 % of a cycle before the
+planned strike, and when the clearance search stopped at ``_clearance_end`` its lift went in one control
+period: the foot hit the slope at about 0.7 m/s and bounced. 255 of the nine users' 466 ascent landings
+of a minute lifted off again within 0.1 s (P2 48 of 50, HeavyTall 44 of 45; zero torque, seed 0,
+``benchmarks/torque_spikes.py --terrains slope``), against 13 of 443 with this rule, and the nine
+users' hip torque spikes (above 4 Nm/kg) on the slope fell from 405 to 42 a minute. Measured on a first
+form of the rule that began at 0.8 of the cycle: 0.2 and 0.15 m/s left P3, P5 and P6 bouncing (15-50
+of 49-55 landings); with 0.4 the feet landed 1-3 cm past their footholds and the spikes rose from 3-15
+to 13-57 a minute per user. A modelling choice, not a measured human value."""
 MAX_REANCHOR_M = 0.15
 """Largest correction of a footfall to where the foot really landed (m)."""
 REANCHOR_THRESHOLD_M = 0.01
@@ -582,7 +596,8 @@ class GaitPlanner:
         to its peak at 72 % of the cycle, the ankle plantarflexes for push-off then dorsiflexes for
         clearance, and the hip flexes to a peak at 88 % (DOMAIN.md section 1), ending in the landing
         pose of the next footfall. Wherever a sole point would come closer to the surface than the
-        mode's clearance (highest at mid-swing, none from ``_clearance_end``), hip and knee flex further.
+        mode's clearance (highest at mid-swing, none from ``_clearance_end``), hip and knee flex further;
+        going up a slope they also keep the foot coming down from above (``SLOPE_UP_DESCENT_MPS``).
         """
         path = self._swing[side]
         if path is None or path.start is not f or path.landing is not nxt:
@@ -612,7 +627,27 @@ class GaitPlanner:
                     break
                 hq += 0.02
                 kq += 0.04
+        if nxt.mode == _SLOPE_UP and phase > 0.5 * (lift_off + self._clearance_end):
+            want = min(SLOPE_UP_DESCENT_MPS * (1.0 - phase) * stride, path.clearance_m)
+            hq, kq = self._lift_to_gap(hip, pelvis_pitch, hq, kq, aq, side, want)
         return hq, kq, aq
+
+    def _lift_to_gap(self, hip: tuple[float, float], pelvis_pitch: float, hq: float, kq: float, aq: float,
+                     side: int, want: float) -> tuple[float, float]:
+        """Hip and knee set-points (rad) flexed, in the clearance search's 1:2 ratio but by a continuous
+        amount, until the leg's lowest sole point is ``want`` (m) above the surface (``_sole_gap``);
+        unchanged where it already is. Two secant steps of at most 0.24 rad of hip each."""
+        for _ in range(2):
+            g0 = self._sole_gap(hip, pelvis_pitch, hq, kq, aq, side)
+            if g0 >= want - 1e-4:
+                break
+            g1 = self._sole_gap(hip, pelvis_pitch, hq + 0.02, kq + 0.04, aq, side)
+            if g1 <= g0:
+                break
+            n = min((want - g0) / (g1 - g0), 12.0)
+            hq += 0.02 * n
+            kq += 0.04 * n
+        return hq, kq
 
     def _swing_clearance(self, f: Footfall, nxt: Footfall) -> float:
         """Sole clearance (m) wanted at mid-swing from footfall ``f`` to ``nxt``: over stones when either
