@@ -103,8 +103,8 @@ of a minute lifted off again within 0.1 s (P2 48 of 50, HeavyTall 44 of 45; zero
 ``benchmarks/torque_spikes.py --terrains slope``), against 13 of 443 with this rule, and the nine
 users' hip torque spikes (above 4 Nm/kg) on the slope fell from 405 to 42 a minute. Measured on a first
 form of the rule that began at 0.8 of the cycle: 0.2 and 0.15 m/s left P3, P5 and P6 bouncing (15-50
-of 49-55 landings); with 0.4 the feet landed 1-3 cm past their footholds and the spikes rose from 3-15
-to 13-57 a minute per user. A modelling choice, not a measured human value."""
+of 49-55 landings); with 0.4 the feet landed 1-3 cm past their footholds and eight users' spikes rose
+to 13-57 a minute (1-15 at 0.3). A modelling choice, not a measured human value."""
 MAX_REANCHOR_M = 0.15
 """Largest correction of a footfall to where the foot really landed (m)."""
 REANCHOR_THRESHOLD_M = 0.01
