@@ -219,3 +219,36 @@ def test_a_rollout_is_the_same_with_either_backend() -> None:
         results[backend] = json.loads(done.stdout.strip().splitlines()[-1])
         assert results[backend]["backend"] == backend
     _close(results["compiled"]["rows"], results["numpy"]["rows"])
+
+
+_LAP_WRAP = textwrap.dedent("""
+    import json
+    import numpy as np
+    from olive_bench.sim.kernels import KERNEL_BACKEND
+    from olive_bench.sim.simulator import ExoSimulator
+    sim = ExoSimulator("P1", "flat")
+    sim.reset(np.random.default_rng(5))
+    for _ in range(40):
+        sim.step(np.zeros(2))
+    sim._wrap()  # what a walk does at the end of each lap (about 32 s in on flat ground)
+    after = [sim.data.ctrl.tolist()]
+    for _ in range(40):
+        out = sim.step(np.full(2, 0.2))
+        after.append(sim.data.qpos.tolist() + sim.data.qvel.tolist() + [out.metabolic_rate])
+    print(json.dumps({"backend": KERNEL_BACKEND, "after": after}))
+""")
+
+
+@needs_kernels
+def test_a_lap_wrap_is_the_same_with_either_backend() -> None:
+    # the wrap's mj_forward runs the compiled trunk balance; the NumPy path must write the same controls
+    # first, or the two part there (up to 2 Nm in a practised motor memory before the fix)
+    results = {}
+    for backend in ("numpy", "compiled"):
+        env = dict(os.environ, OLIVE_BENCH_KERNELS=backend)
+        done = subprocess.run([sys.executable, "-c", _LAP_WRAP], env=env, capture_output=True, text=True, timeout=300,
+                              check=True)
+        results[backend] = json.loads(done.stdout.strip().splitlines()[-1])
+        assert results[backend]["backend"] == backend
+    for compiled_row, numpy_row in zip(results["compiled"]["after"], results["numpy"]["after"], strict=True):
+        _close(compiled_row, numpy_row)

@@ -504,13 +504,22 @@ class ExoSimulator:
             self.model.actuator_biasprm[a, 1:3] = (-kp, -kv)
 
     def _wrap(self) -> None:
-        """Move the walker back by one lap (an exact symmetry of the periodic terrain)."""
+        """Move the walker back by one lap (an exact symmetry of the periodic terrain).
+
+        ``mj_forward`` runs the compiled trunk balance (MuJoCo's control callback), which writes the hip
+        controls from the shifted state; without the callback its Python reference does the same first.
+        The forward pass's constraint forces seed the next period's foot loads and its solver's warm
+        start, so until 2026-12-23, when only the compiled balance ran here, the two backends parted at
+        the first lap wrap: P1's flat motor memory practised with the NumPy references differed from the
+        shipped one by up to 2 Nm."""
         lap = self.terrain.lap_m
         self.data.qpos[self.h.qpos_root[0]] -= lap
         self.data.ctrl[self.h.act_guide[0]] -= lap
         self.planner.shift(-lap)
         self.lap_offset += lap
         self._x_ref -= lap
+        if not self._balance.compiled:  # the compiled balance runs inside mj_forward too (mjcb_control)
+            self._balance.reference_step()
         mujoco.mj_forward(self.model, self.data)
 
     def _body_touches_ground(self) -> bool:
