@@ -230,7 +230,9 @@ _LAP_WRAP = textwrap.dedent("""
     sim.reset(np.random.default_rng(5))
     for _ in range(40):
         sim.step(np.zeros(2))
-    sim._wrap()  # what a walk does at the end of each lap (about 32 s in on flat ground)
+    while min(sim._foot_loads(sim.data)) < 100.0:  # double support: the balance shares its torque by load
+        sim.step(np.zeros(2))
+    sim._wrap()  # what a walk does at the end of each lap (every 20 m on flat ground)
     after = [sim.data.ctrl.tolist()]
     for _ in range(40):
         out = sim.step(np.full(2, 0.2))
