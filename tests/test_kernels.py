@@ -209,15 +209,21 @@ _ROLLOUT = textwrap.dedent("""
 """)
 
 
-@needs_kernels
-def test_a_rollout_is_the_same_with_either_backend() -> None:
+def _run_with_each_backend(script: str) -> dict[str, dict]:
+    """The JSON that ``script`` prints last, run in a child process with each backend, by backend."""
     results = {}
     for backend in ("numpy", "compiled"):
         env = dict(os.environ, OLIVE_BENCH_KERNELS=backend)
-        done = subprocess.run([sys.executable, "-c", _ROLLOUT], env=env, capture_output=True, text=True, timeout=300,
+        done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300,
                               check=True)
         results[backend] = json.loads(done.stdout.strip().splitlines()[-1])
         assert results[backend]["backend"] == backend
+    return results
+
+
+@needs_kernels
+def test_a_rollout_is_the_same_with_either_backend() -> None:
+    results = _run_with_each_backend(_ROLLOUT)
     _close(results["compiled"]["rows"], results["numpy"]["rows"])
 
 
@@ -245,12 +251,6 @@ _LAP_WRAP = textwrap.dedent("""
 def test_a_lap_wrap_is_the_same_with_either_backend() -> None:
     # the wrap's mj_forward runs the compiled trunk balance; the NumPy path must write the same controls
     # first, or the two part there (up to 2 Nm in a practised motor memory before the fix)
-    results = {}
-    for backend in ("numpy", "compiled"):
-        env = dict(os.environ, OLIVE_BENCH_KERNELS=backend)
-        done = subprocess.run([sys.executable, "-c", _LAP_WRAP], env=env, capture_output=True, text=True, timeout=300,
-                              check=True)
-        results[backend] = json.loads(done.stdout.strip().splitlines()[-1])
-        assert results[backend]["backend"] == backend
+    results = _run_with_each_backend(_LAP_WRAP)
     for compiled_row, numpy_row in zip(results["compiled"]["after"], results["numpy"]["after"], strict=True):
         _close(compiled_row, numpy_row)
