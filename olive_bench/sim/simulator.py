@@ -508,10 +508,10 @@ class ExoSimulator:
 
         ``mj_forward`` runs the compiled trunk balance (MuJoCo's control callback), which writes the hip
         controls from the shifted state; without the callback its Python reference does the same first.
-        The forward pass's constraint forces seed the next period's foot loads and its solver's warm
-        start, so until 2026-12-23, when only the compiled balance ran here, the two backends parted at
-        the first lap wrap: P1's flat motor memory practised with the NumPy references differed from the
-        shipped one by up to 2 Nm."""
+        The forward pass's contact forces give the next period's foot loads, by which the balance shares
+        its torque between the legs in double support, so until 2026-12-23, when only the compiled
+        balance ran here, the two backends parted at any wrap in double support: P1's flat motor memory
+        practised with the NumPy references differed from the shipped one by up to 2 Nm."""
         lap = self.terrain.lap_m
         self.data.qpos[self.h.qpos_root[0]] -= lap
         self.data.ctrl[self.h.act_guide[0]] -= lap
