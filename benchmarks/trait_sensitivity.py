@@ -1,0 +1,218 @@
+#!/usr/bin/env python
+"""Which user traits move the best assistance profile: section 4's sweep on variants of one user.
+
+Section 4 asks whether the best timing profile differs between the users P1-P6 by more than 2 pp; on the
+union grid of ``sweep_bracket.py`` one profile comes within about 1 pp of every user's best. This script
+measures which of a user's traits would have to differ for the best profile to move. It takes one user
+(default P1, flat ground), changes one trait at a time (``VARIANTS``: the swing timing, the stance
+fraction and the cadence, each beyond the P1-P6 range in both directions), and runs for each variant the
+zero-torque run and every profile of section 4's grid plus ``sweep_bracket.EXTRA_PROFILES`` (130 s each,
+section 4's seed for that user, ``validate_sim.rollout``; each variant practises its own motor memory
+first). It prints, per variant, its best profile and reduction, and what the unchanged user's best profile
+and the most universal profile of the union grid on P1-P6 (``B2 +0.75 40-55-90``, measured on seeds 0-4)
+fall short of it (pp). A variant whose shortfalls exceed 2 pp is one whose difference section 4 would see.
+
+Finished runs go to a checkpoint (``--checkpoint``) that the same command reuses, so an interrupted run
+loses no finished run. A measurement, not a check.
+
+    python benchmarks/trait_sensitivity.py                 # P1: 7 variants x 33 runs, about 15 min on 2 workers
+    python benchmarks/trait_sensitivity.py --variants swing_timing=-0.06,swing_timing=+0.06
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import multiprocessing
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from sweep_bracket import extra_grid
+from validate_sim import (
+    REPO_ROOT,
+    SWEEP_RUN_S,
+    SWEEP_WINDOW_S,
+    TaskCheckpoint,
+    code_fingerprint,
+    error_summary,
+    reduction_pct,
+    rollout,
+    sweep_grid,
+    task_digest,
+    task_seed,
+)
+
+TRAITS = ("swing_timing", "stance_fraction", "cadence_spm")
+"""The gait traits a variant may change (``olive_bench.specs.GaitTraits``)."""
+VARIANTS: tuple[tuple[str, float], ...] = (
+    ("swing_timing", -0.06), ("swing_timing", +0.06),
+    ("stance_fraction", 0.57), ("stance_fraction", 0.63),
+    ("cadence_spm", 104.0), ("cadence_spm", 128.0),
+)
+"""Default variants (trait, value); P1-P6 span swing timing -0.04 to +0.04, stance fraction 0.58-0.62 and
+cadence 104-124 steps/min. Speed stays the user's, so a cadence change is also a step-length change."""
+UNIVERSAL = "B2 +0.75 40-55-90"
+"""The union grid's most universal profile on P1-P6 (``sweep_bracket.py`` on seeds 0-4)."""
+BASE = "as specified"
+
+
+def parse_variants(text: str) -> list[tuple[str, float]]:
+    """``trait=value,trait=value`` into (trait, value) pairs, with errors that name the valid traits."""
+    out = []
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        trait, sep, value = item.partition("=")
+        if not sep or trait not in TRAITS:
+            raise argparse.ArgumentTypeError(f"{item!r}: expected trait=value with trait one of {', '.join(TRAITS)}")
+        try:
+            out.append((trait, float(value)))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{item!r}: {value!r} is not a number") from None
+    if not out:
+        raise argparse.ArgumentTypeError("no variants given")
+    return out
+
+
+def variant_label(variant: tuple[str, float] | None) -> str:
+    return BASE if variant is None else f"{variant[0]}={variant[1]:g}"
+
+
+def variant_user(user: str, variant: tuple[str, float] | None) -> Any:
+    """The user's spec with one gait trait replaced (the spec itself for None)."""
+    from olive_bench.specs import load_user
+
+    spec = load_user(user)
+    if variant is None:
+        return spec
+    return dataclasses.replace(spec, gait=dataclasses.replace(spec.gait, **{variant[0]: variant[1]}))
+
+
+def run_one(task: dict[str, Any]) -> dict[str, Any]:
+    """Worker: one 130 s run of a variant under a controller; net metabolic rate over the window (W/kg)."""
+    import numpy as np
+
+    from olive_bench.sim.physiology import BASAL_W_PER_KG
+
+    t0 = time.perf_counter()
+    try:
+        variant = tuple(task["variant"]) if task["variant"] else None
+        r = rollout(variant_user(task["user"], variant), "flat", task["controller"], task["seconds"], task["seed"],
+                    task["seconds"] - task["window_s"])
+        res = {"ok": True, "falls": r.falls, "nans": r.nans,
+               "net_metabolic_w_per_kg": float(np.mean(r.series["metabolic"])) - BASAL_W_PER_KG}
+    except Exception as exc:  # noqa: BLE001 - reported per run
+        res = {"ok": False, "error": error_summary(exc)}
+    res["wall_s"] = time.perf_counter() - t0
+    return res
+
+
+def plan(user: str, variants: list[tuple[str, float] | None], grid: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    seed = task_seed(0, f"sweep/flat/{user}")
+    tasks = []
+    for v in variants:
+        for name, spec in [("zero", {"kind": "zero"})] + [(p["name"], {"kind": "timing", **p}) for p in grid]:
+            tasks.append({"key": f"{variant_label(v)}/{name}", "user": user, "variant": list(v) if v else None,
+                          "profile": name, "controller": spec, "seconds": SWEEP_RUN_S, "window_s": SWEEP_WINDOW_S,
+                          "seed": seed})
+    return tasks
+
+
+def run_tasks(tasks: list[dict[str, Any]], workers: int, checkpoint: TaskCheckpoint,
+              done: dict[str, dict[str, Any]]) -> None:
+    """Run ``tasks`` in a spawned pool, adding each result to ``done`` and to ``checkpoint`` as it finishes."""
+    total = len(done) + len(tasks)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pending = {pool.submit(run_one, t): t for t in tasks}
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                task = pending.pop(fut)
+                res = fut.result()
+                done[task["key"]] = res
+                checkpoint.add(task, res)
+                text = (f"net metabolic {res['net_metabolic_w_per_kg']:.3f} W/kg, falls {res['falls']}" if res["ok"]
+                        else res["error"])
+                print(f"[{len(done):3d}/{total}] {task['key']:<44} {text} ({res['wall_s']:.1f} s)", flush=True)
+
+
+def variant_table(done: dict[str, dict[str, Any]], label: str, names: list[str]) -> dict[str, float]:
+    """{profile: % net metabolic reduction against the variant's zero run} (NaN where a run failed)."""
+    zero = done.get(f"{label}/zero", {})
+    out = {}
+    for name in names:
+        run = done.get(f"{label}/{name}", {})
+        ok = zero.get("ok") and run.get("ok")
+        out[name] = reduction_pct(zero["net_metabolic_w_per_kg"], run["net_metabolic_w_per_kg"]) if ok else math.nan
+    return out
+
+
+def summary_lines(tables: dict[str, dict[str, float]]) -> list[str]:
+    """Per variant: its best profile, and what the base user's best and ``UNIVERSAL`` fall short of it."""
+    base = tables[BASE]
+    base_best = max(base, key=base.get)
+    header = (f"{'variant':<24}{'best profile':<22}{'reduction %':>12}{'base best short pp':>20}"
+              f"{'universal short pp':>20}")
+    lines = [header]
+    for label, table in tables.items():
+        if any(math.isnan(v) for v in table.values()):
+            lines.append(f"{label:<24}a run failed")
+            continue
+        best = max(table, key=table.get)
+        lines.append(f"{label:<24}{best:<22}{table[best]:12.2f}{table[best] - table[base_best]:20.2f}"
+                     f"{table[best] - table.get(UNIVERSAL, math.nan):20.2f}")
+    lines.append(f"base best: {base_best}")
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--user", default="P1", help="the user whose traits are varied (default P1)")
+    parser.add_argument("--variants", type=parse_variants, default=list(VARIANTS),
+                        help=f"comma-separated trait=value (traits: {', '.join(TRAITS)}); default: {len(VARIANTS)} "
+                             "variants of swing timing, stance fraction and cadence")
+    parser.add_argument("--workers", type=int, default=2, help="spawned worker processes (default 2)")
+    parser.add_argument("--checkpoint", type=Path, default=None,
+                        help="JSON-lines file of finished runs (default benchmarks/results/trait_sensitivity.tasks.jsonl)")
+    args = parser.parse_args(argv)
+    from olive_bench.specs import user_names
+
+    if args.user not in user_names():
+        parser.error(f"unknown user {args.user!r}; valid: {', '.join(user_names())}")
+    if args.workers < 1:
+        parser.error(f"--workers must be at least 1; got {args.workers}")
+    grid = sweep_grid("limit") + extra_grid()
+    names = [p["name"] for p in grid]
+    variants: list[tuple[str, float] | None] = [None, *args.variants]
+    path = args.checkpoint or REPO_ROOT / "benchmarks" / "results" / "trait_sensitivity.tasks.jsonl"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    checkpoint = TaskCheckpoint(path, code_fingerprint())
+    stored = checkpoint.load()
+    checkpoint.open()
+    tasks = plan(args.user, variants, grid)
+    done = {t["key"]: stored[task_digest(t)][1] for t in tasks if task_digest(t) in stored}
+    todo = [t for t in tasks if t["key"] not in done]
+    print(f"{args.user} on flat ground, {len(variants)} variants x {len(names) + 1} runs: {len(todo)} to do, "
+          f"{len(done)} reused from {path}", flush=True)
+    t0 = time.perf_counter()
+    try:
+        if todo:
+            run_tasks(todo, args.workers, checkpoint, done)
+    finally:
+        checkpoint.close()
+    tables = {variant_label(v): variant_table(done, variant_label(v), names) for v in variants}
+    falls = {label: sum(done[f"{label}/{n}"].get("falls", 0) for n in ["zero", *names] if done.get(f"{label}/{n}"))
+             for label in tables}
+    print(f"net metabolic reduction against each variant's own zero-torque run (%), {SWEEP_RUN_S:.0f} s runs, "
+          f"the last {SWEEP_WINDOW_S:.0f} s; falls per variant: " + ", ".join(f"{k} {v}" for k, v in falls.items()))
+    for line in summary_lines(tables):
+        print("  " + line)
+    print(f"wall time {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
