@@ -8,7 +8,9 @@ measures which of a user's traits would have to differ for the best profile to m
 fraction and the cadence, each beyond the P1-P6 range in both directions), and runs for each variant the
 zero-torque run and every profile of section 4's grid plus ``sweep_bracket.EXTRA_PROFILES`` (130 s each,
 section 4's seed for that user, ``validate_sim.rollout``; each variant practises its own motor memory
-first). It prints, per variant, its best profile and reduction, and what the unchanged user's best profile
+first). It prints, per variant, its zero-torque net metabolic rate (a variant far above the user's own walks
+another gait, and its table says little about assistance timing), its best profile and reduction, and what
+the unchanged user's best profile
 and the most universal profile of the union grid on P1-P6 (``B2 +0.75 40-55-90``, measured on seeds 0-4)
 fall short of it (pp). A variant whose shortfalls exceed 2 pp is one whose difference section 4 would see.
 
@@ -150,11 +152,12 @@ def variant_table(done: dict[str, dict[str, Any]], label: str, names: list[str])
     return out
 
 
-def summary_lines(tables: dict[str, dict[str, float]]) -> list[str]:
-    """Per variant: its best profile, and what the base user's best and ``UNIVERSAL`` fall short of it."""
+def summary_lines(tables: dict[str, dict[str, float]], zero_rates: dict[str, float]) -> list[str]:
+    """Per variant: its zero-torque net metabolic rate (W/kg; a variant far above the user's own walks
+    another gait), its best profile, and what the base user's best and ``UNIVERSAL`` fall short of it."""
     base = tables[BASE]
     base_best = max(base, key=base.get)
-    header = (f"{'variant':<24}{'best profile':<22}{'reduction %':>12}{'base best short pp':>20}"
+    header = (f"{'variant':<24}{'zero W/kg':>10}  {'best profile':<22}{'reduction %':>12}{'base best short pp':>20}"
               f"{'universal short pp':>20}")
     lines = [header]
     for label, table in tables.items():
@@ -162,8 +165,8 @@ def summary_lines(tables: dict[str, dict[str, float]]) -> list[str]:
             lines.append(f"{label:<24}a run failed")
             continue
         best = max(table, key=table.get)
-        lines.append(f"{label:<24}{best:<22}{table[best]:12.2f}{table[best] - table[base_best]:20.2f}"
-                     f"{table[best] - table.get(UNIVERSAL, math.nan):20.2f}")
+        lines.append(f"{label:<24}{zero_rates.get(label, math.nan):10.3f}  {best:<22}{table[best]:12.2f}"
+                     f"{table[best] - table[base_best]:20.2f}{table[best] - table.get(UNIVERSAL, math.nan):20.2f}")
     lines.append(f"base best: {base_best}")
     return lines
 
@@ -208,7 +211,8 @@ def main(argv: list[str] | None = None) -> int:
              for label in tables}
     print(f"net metabolic reduction against each variant's own zero-torque run (%), {SWEEP_RUN_S:.0f} s runs, "
           f"the last {SWEEP_WINDOW_S:.0f} s; falls per variant: " + ", ".join(f"{k} {v}" for k, v in falls.items()))
-    for line in summary_lines(tables):
+    zero_rates = {label: done.get(f"{label}/zero", {}).get("net_metabolic_w_per_kg", math.nan) for label in tables}
+    for line in summary_lines(tables, zero_rates):
         print("  " + line)
     print(f"wall time {time.perf_counter() - t0:.0f} s")
     return 0

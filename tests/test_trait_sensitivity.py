@@ -38,8 +38,8 @@ def test_summary_reports_what_the_base_best_and_the_universal_profile_lose() -> 
     tables = {ts.BASE: {"early": 5.0, ts.UNIVERSAL: 4.5, "late": 2.0},
               "swing_timing=0.06": {"early": 1.0, ts.UNIVERSAL: 2.0, "late": 4.0},
               "cadence_spm=128": {"early": math.nan, ts.UNIVERSAL: 2.0, "late": 4.0}}
-    lines = ts.summary_lines(tables)
+    lines = ts.summary_lines(tables, {ts.BASE: 2.3, "swing_timing=0.06": 5.6})
     row = next(line for line in lines if line.startswith("swing_timing=0.06"))
-    assert row.split()[1] == "late" and [float(x) for x in row.split()[-3:]] == [4.0, 3.0, 2.0]
+    assert row.split()[1:3] == ["5.600", "late"] and [float(x) for x in row.split()[-3:]] == [4.0, 3.0, 2.0]
     assert any(line.startswith("cadence_spm=128") and "a run failed" in line for line in lines)
     assert lines[-1] == "base best: early"
