@@ -17,12 +17,12 @@ prints, per seed and on the table averaged over the seeds (as ``sweep_seeds.py``
 profile's largest shortfall on the recorded grid and on the union of the two grids, and each user's best on
 the union grid. A measurement, not a check.
 
-Every finished run is appended to a checkpoint (``--checkpoint``, default next to the first file's name
-under ``benchmarks/results/``) and reused by the same command run again with the same code: an interrupted
-run loses no finished run.
+Every finished run is appended to a checkpoint (``--checkpoint``, default
+``benchmarks/results/sweep_bracket.tasks.jsonl``) and reused by the same command run again with the same code:
+an interrupted run loses no finished run.
 
     python benchmarks/sweep_bracket.py benchmarks/records/validate_8000f12_seed0.json \\
-        benchmarks/records/sections45_22d4d10_seed{1,2,3,4}.json      # 5 seeds: about 30 min on 2 workers
+        benchmarks/records/sections45_22d4d10_seed{1,2,3,4}.json      # 5 seeds: 270 runs, 18 min on 2 workers
 """
 
 from __future__ import annotations
@@ -47,9 +47,9 @@ from validate_sim import (
     TaskCheckpoint,
     closest_to_universal,
     code_fingerprint,
-    reduction_pct,
     reused_results,
     run_all,
+    sweep_table,
     task_seed,
 )
 
@@ -105,19 +105,6 @@ def plan(seed: int, grid: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return tasks
 
 
-def table_from(results: dict[str, dict[str, Any]], names: list[str]) -> dict[str, dict[str, float]]:
-    """{profile: {user: % net metabolic reduction against the same user's zero run}} over ``names``."""
-    out: dict[str, dict[str, float]] = {}
-    for name in names:
-        out[name] = {}
-        for user in SWEEP_USERS:
-            zero, run = results.get(f"sweep/flat/{user}/zero", {}), results.get(f"sweep/flat/{user}/{name}", {})
-            ok = zero.get("ok") and run.get("ok")
-            out[name][user] = (reduction_pct(zero["net_metabolic_w_per_kg"], run["net_metabolic_w_per_kg"])
-                               if ok else math.nan)
-    return out
-
-
 def merge(file: Path, recorded: dict[str, dict[str, Any]], new: dict[str, dict[str, Any]],
           extra: list[dict[str, Any]]) -> tuple[dict[str, dict[str, float]], dict[str, dict[str, float]]]:
     """The recorded grid's reduction table and the union grid's, from a file's sweep results ``recorded``
@@ -131,8 +118,8 @@ def merge(file: Path, recorded: dict[str, dict[str, Any]], new: dict[str, dict[s
             raise SystemExit(f"{file}: {key} does not reproduce (recorded {a!r}, now {b!r}): the file comes from "
                              "another simulator, so its runs cannot be merged with new ones")
     names = sorted({k.rsplit("/", 1)[1] for k in recorded} - {"zero", DITHER})
-    rec_table = table_from(recorded, names)
-    return rec_table, {**rec_table, **table_from(new, [p["name"] for p in extra])}
+    rec_table = sweep_table(recorded, "flat", SWEEP_USERS, [{"name": n} for n in names])
+    return rec_table, {**rec_table, **sweep_table(new, "flat", SWEEP_USERS, extra)}
 
 
 def describe(label: str, table: dict[str, dict[str, float]]) -> str:
