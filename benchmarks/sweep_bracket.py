@@ -94,15 +94,42 @@ def load_section4(path: Path) -> tuple[int, dict[str, dict[str, Any]]]:
 
 
 def plan(seed: int, grid: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Section 4's tasks (``validate_sim.plan_tasks``' form) for the zero run and ``grid``, every user."""
+    """Section 4's tasks (``validate_sim.plan_tasks``' form) for the zero run and ``grid``, every user, each
+    key prefixed by the seed (``seed<N>/sweep/flat/<user>/<profile>``; ``unprefixed`` takes it off)."""
     tasks = []
     for user in SWEEP_USERS:
         user_seed = task_seed(seed, f"sweep/flat/{user}")
         for name, spec in [("zero", {"kind": "zero"})] + [(p["name"], {"kind": "timing", **p}) for p in grid]:
-            tasks.append({"key": f"sweep/flat/{user}/{name}", "kind": "controlled", "user": user,
+            tasks.append({"key": f"seed{seed}/sweep/flat/{user}/{name}", "kind": "controlled", "user": user,
                           "terrain": "flat", "controller": spec, "profile": name, "seconds": SWEEP_RUN_S,
                           "window_s": SWEEP_WINDOW_S, "seed": user_seed})
     return tasks
+
+
+def unprefixed(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """``plan``'s results under section 4's own keys (``sweep/flat/<user>/<profile>``)."""
+    return {k.split("/", 1)[1]: v for k, v in results.items()}
+
+
+def add_run_arguments(parser: argparse.ArgumentParser, name: str) -> None:
+    """``--workers`` and ``--checkpoint`` (default ``benchmarks/results/<name>.tasks.jsonl``)."""
+    parser.add_argument("--workers", type=int, default=2, help="spawned worker processes (default 2)")
+    parser.add_argument("--checkpoint", type=Path, default=None,
+                        help=f"JSON-lines file of finished runs (default benchmarks/results/{name}.tasks.jsonl)")
+
+
+def open_checkpoint(parser: argparse.ArgumentParser, args: argparse.Namespace, name: str
+                    ) -> tuple[TaskCheckpoint, dict[str, tuple[str, dict[str, Any]]], Path]:
+    """Check ``--workers``; open the checkpoint of ``add_run_arguments`` for appending. Returns it, its
+    reusable results (``TaskCheckpoint.load``) and its path."""
+    if args.workers < 1:
+        parser.error(f"--workers must be at least 1; got {args.workers}")
+    path = args.checkpoint or REPO_ROOT / "benchmarks" / "results" / f"{name}.tasks.jsonl"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    checkpoint = TaskCheckpoint(path, code_fingerprint())
+    stored = checkpoint.load()
+    checkpoint.open()
+    return checkpoint, stored, path
 
 
 def merge(file: Path, recorded: dict[str, dict[str, Any]], new: dict[str, dict[str, Any]],
@@ -144,32 +171,23 @@ def mean_table(tables: list[dict[str, dict[str, float]]]) -> dict[str, dict[str,
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("files", nargs="+", type=Path, help="validate_sim.py --json files with section 4")
-    parser.add_argument("--workers", type=int, default=2, help="spawned worker processes (default 2)")
-    parser.add_argument("--checkpoint", type=Path, default=None,
-                        help="JSON-lines file of finished runs (default benchmarks/results/sweep_bracket.tasks.jsonl)")
+    add_run_arguments(parser, "sweep_bracket")
     args = parser.parse_args(argv)
-    if args.workers < 1:
-        parser.error(f"--workers must be at least 1; got {args.workers}")
     records = [(path, *load_section4(path)) for path in args.files]
     seeds = [seed for _, seed, _ in records]
     if len(set(seeds)) != len(seeds):
         parser.error(f"the files must come from different --seed values; got seeds {seeds}")
     extra = extra_grid()
-    path = args.checkpoint or REPO_ROOT / "benchmarks" / "results" / "sweep_bracket.tasks.jsonl"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    checkpoint = TaskCheckpoint(path, code_fingerprint())
-    stored = checkpoint.load()
-    checkpoint.open()
+    checkpoint, stored, path = open_checkpoint(parser, args, "sweep_bracket")
     t0 = time.perf_counter()
     recorded_tables, union_tables = [], []
     try:
         for file, seed, recorded in records:
-            tasks = [dict(t, key=f"seed{seed}/{t['key']}") for t in plan(seed, extra)]
+            tasks = plan(seed, extra)
             reused, to_run = reused_results(tasks, stored, seed)
             print(f"seed {seed} ({file.name}): {len(to_run)} runs to do, {len(reused)} reused from {path}", flush=True)
             done = run_all(to_run, args.workers, seed, checkpoint, reused)
-            new = {k.split("/", 1)[1]: v for k, v in done.items()}
-            rec_table, union = merge(file, recorded, new, extra)
+            rec_table, union = merge(file, recorded, unprefixed(done), extra)
             recorded_tables.append(rec_table)
             union_tables.append(union)
             print(f"  zero runs reproduce the file's to the bit ({len(SWEEP_USERS)} users)")

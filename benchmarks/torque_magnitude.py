@@ -24,19 +24,15 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from sweep_bracket import EXTRA_PROFILES
+from sweep_bracket import EXTRA_PROFILES, add_run_arguments, open_checkpoint, plan, unprefixed
 from validate_sim import (
     PEAK_KEY,
-    REPO_ROOT,
     SWEEP_RUN_S,
     SWEEP_USERS,
     SWEEP_WINDOW_S,
-    TaskCheckpoint,
-    code_fingerprint,
     reused_results,
     run_all,
     sweep_table,
-    task_seed,
 )
 
 PROFILE_TIMINGS = {label: (onset, peak, end) for label, onset, peak, end in EXTRA_PROFILES}
@@ -73,19 +69,6 @@ def grid(labels: list[str], peaks: list[float]) -> list[dict[str, Any]]:
     return out
 
 
-def plan(seed: int, profiles: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Section 4's controlled-run tasks for the zero run and ``profiles``, every user, keys prefixed by the seed."""
-    tasks = []
-    for user in SWEEP_USERS:
-        user_seed = task_seed(seed, f"sweep/flat/{user}")
-        specs = [("zero", {"kind": "zero"})] + [(p["name"], {"kind": "timing", **p}) for p in profiles]
-        for name, spec in specs:
-            tasks.append({"key": f"seed{seed}/sweep/flat/{user}/{name}", "kind": "controlled", "user": user,
-                          "terrain": "flat", "controller": spec, "profile": name, "seconds": SWEEP_RUN_S,
-                          "window_s": SWEEP_WINDOW_S, "seed": user_seed})
-    return tasks
-
-
 def report(table: dict[str, dict[str, float]], profiles: list[dict[str, Any]], labels: list[str],
            peaks: list[float]) -> list[str]:
     """Lines: per timing, each user's reduction (%) at each peak, and the peak of each user's largest one."""
@@ -109,19 +92,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--peaks", type=parse_peaks, default=[0.25, 0.5, 0.75, 1.0],
                         help="comma-separated peak torques, fractions of the device's limit (default 0.25,0.5,0.75,1)")
     parser.add_argument("--seed", type=int, default=0, help="section 4's base seed (default 0)")
-    parser.add_argument("--workers", type=int, default=2, help="spawned worker processes (default 2)")
-    parser.add_argument("--checkpoint", type=Path, default=None,
-                        help="JSON-lines file of finished runs (default benchmarks/results/torque_magnitude.tasks.jsonl)")
+    add_run_arguments(parser, "torque_magnitude")
     args = parser.parse_args(argv)
-    if args.workers < 1:
-        parser.error(f"--workers must be at least 1; got {args.workers}")
     profiles = grid(args.profiles, args.peaks)
     tasks = plan(args.seed, profiles)
-    path = args.checkpoint or REPO_ROOT / "benchmarks" / "results" / "torque_magnitude.tasks.jsonl"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    checkpoint = TaskCheckpoint(path, code_fingerprint())
-    stored = checkpoint.load()
-    checkpoint.open()
+    checkpoint, stored, path = open_checkpoint(parser, args, "torque_magnitude")
     reused, to_run = reused_results(tasks, stored, args.seed)
     print(f"P1-P6 on flat ground, seed {args.seed}: {len(to_run)} runs to do, {len(reused)} reused from {path}",
           flush=True)
@@ -130,8 +105,7 @@ def main(argv: list[str] | None = None) -> int:
         done = run_all(to_run, args.workers, args.seed, checkpoint, reused)
     finally:
         checkpoint.close()
-    results = {k.split("/", 1)[1]: v for k, v in done.items()}
-    table = sweep_table(results, "flat", SWEEP_USERS, profiles)
+    table = sweep_table(unprefixed(done), "flat", SWEEP_USERS, profiles)
     print(f"net metabolic reduction against the same user's zero-torque run, {SWEEP_RUN_S:.0f} s runs, "
           f"the last {SWEEP_WINDOW_S:.0f} s")
     for line in report(table, profiles, args.profiles, args.peaks):

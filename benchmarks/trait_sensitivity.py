@@ -34,13 +34,11 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from sweep_bracket import extra_grid
+from sweep_bracket import add_run_arguments, extra_grid, open_checkpoint
 from validate_sim import (
-    REPO_ROOT,
     SWEEP_RUN_S,
     SWEEP_WINDOW_S,
     TaskCheckpoint,
-    code_fingerprint,
     error_summary,
     reduction_pct,
     rollout,
@@ -177,24 +175,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--variants", type=parse_variants, default=list(VARIANTS),
                         help=f"comma-separated trait=value (traits: {', '.join(TRAITS)}); default: {len(VARIANTS)} "
                              "variants of swing timing, stance fraction and cadence")
-    parser.add_argument("--workers", type=int, default=2, help="spawned worker processes (default 2)")
-    parser.add_argument("--checkpoint", type=Path, default=None,
-                        help="JSON-lines file of finished runs (default benchmarks/results/trait_sensitivity.tasks.jsonl)")
+    add_run_arguments(parser, "trait_sensitivity")
     args = parser.parse_args(argv)
     from olive_bench.specs import user_names
 
     if args.user not in user_names():
         parser.error(f"unknown user {args.user!r}; valid: {', '.join(user_names())}")
-    if args.workers < 1:
-        parser.error(f"--workers must be at least 1; got {args.workers}")
     grid = sweep_grid("limit") + extra_grid()
     names = [p["name"] for p in grid]
     variants: list[tuple[str, float] | None] = [None, *args.variants]
-    path = args.checkpoint or REPO_ROOT / "benchmarks" / "results" / "trait_sensitivity.tasks.jsonl"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    checkpoint = TaskCheckpoint(path, code_fingerprint())
-    stored = checkpoint.load()
-    checkpoint.open()
+    checkpoint, stored, path = open_checkpoint(parser, args, "trait_sensitivity")
     tasks = plan(args.user, variants, grid)
     done = {t["key"]: stored[task_digest(t)][1] for t in tasks if task_digest(t) in stored}
     todo = [t for t in tasks if t["key"] not in done]
