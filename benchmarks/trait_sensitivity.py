@@ -7,7 +7,7 @@ measures which of a user's traits would have to differ for the best profile to m
 (default P1, flat ground), changes one trait at a time (``VARIANTS``: the swing timing, the stance
 fraction and the cadence, each beyond the P1-P6 range in both directions), and runs for each variant the
 zero-torque run and every profile of section 4's grid plus ``sweep_bracket.EXTRA_PROFILES`` (130 s each,
-section 4's seed for that user, ``validate_sim.rollout``; each variant practises its own motor memory
+section 4's seed for that user, ``validate_sim``'s controlled-run task with a ``gait`` change; each variant practises its own motor memory
 first). It prints, per variant, its zero-torque net metabolic rate (a variant far above the user's own walks
 another gait, and its table says little about assistance timing), its best profile and reduction, and what
 the unchanged user's best profile
@@ -24,12 +24,9 @@ loses no finished run. A measurement, not a check.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
-import multiprocessing
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
@@ -38,12 +35,10 @@ from sweep_bracket import add_run_arguments, extra_grid, open_checkpoint
 from validate_sim import (
     SWEEP_RUN_S,
     SWEEP_WINDOW_S,
-    TaskCheckpoint,
-    error_summary,
-    reduction_pct,
-    rollout,
+    reused_results,
+    run_all,
     sweep_grid,
-    task_digest,
+    sweep_table,
     task_seed,
 )
 
@@ -81,73 +76,28 @@ def variant_label(variant: tuple[str, float] | None) -> str:
     return BASE if variant is None else f"{variant[0]}={variant[1]:g}"
 
 
-def variant_user(user: str, variant: tuple[str, float] | None) -> Any:
-    """The user's spec with one gait trait replaced (the spec itself for None)."""
-    from olive_bench.specs import load_user
-
-    spec = load_user(user)
-    if variant is None:
-        return spec
-    return dataclasses.replace(spec, gait=dataclasses.replace(spec.gait, **{variant[0]: variant[1]}))
-
-
-def run_one(task: dict[str, Any]) -> dict[str, Any]:
-    """Worker: one 130 s run of a variant under a controller; net metabolic rate over the window (W/kg)."""
-    import numpy as np
-
-    from olive_bench.sim.physiology import BASAL_W_PER_KG
-
-    t0 = time.perf_counter()
-    try:
-        variant = tuple(task["variant"]) if task["variant"] else None
-        r = rollout(variant_user(task["user"], variant), "flat", task["controller"], task["seconds"], task["seed"],
-                    task["seconds"] - task["window_s"])
-        res = {"ok": True, "falls": r.falls, "nans": r.nans,
-               "net_metabolic_w_per_kg": float(np.mean(r.series["metabolic"])) - BASAL_W_PER_KG}
-    except Exception as exc:  # noqa: BLE001 - reported per run
-        res = {"ok": False, "error": error_summary(exc)}
-    res["wall_s"] = time.perf_counter() - t0
-    return res
-
-
 def plan(user: str, variants: list[tuple[str, float] | None], grid: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Section 4's controlled-run tasks, the zero run and ``grid``, for each variant of ``user`` (its ``gait``
+    change; none for the user as specified), all from section 4's seed for ``user``; keys
+    ``<variant label>/sweep/flat/<user>/<profile>``."""
     seed = task_seed(0, f"sweep/flat/{user}")
     tasks = []
     for v in variants:
+        gait = {v[0]: v[1]} if v else None
         for name, spec in [("zero", {"kind": "zero"})] + [(p["name"], {"kind": "timing", **p}) for p in grid]:
-            tasks.append({"key": f"{variant_label(v)}/{name}", "user": user, "variant": list(v) if v else None,
-                          "profile": name, "controller": spec, "seconds": SWEEP_RUN_S, "window_s": SWEEP_WINDOW_S,
-                          "seed": seed})
+            task = {"key": f"{variant_label(v)}/sweep/flat/{user}/{name}", "kind": "controlled", "user": user,
+                    "terrain": "flat", "controller": spec, "profile": name, "seconds": SWEEP_RUN_S,
+                    "window_s": SWEEP_WINDOW_S, "seed": seed}
+            if gait:
+                task["gait"] = gait
+            tasks.append(task)
     return tasks
 
 
-def run_tasks(tasks: list[dict[str, Any]], workers: int, checkpoint: TaskCheckpoint,
-              done: dict[str, dict[str, Any]]) -> None:
-    """Run ``tasks`` in a spawned pool, adding each result to ``done`` and to ``checkpoint`` as it finishes."""
-    total = len(done) + len(tasks)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        pending = {pool.submit(run_one, t): t for t in tasks}
-        while pending:
-            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in finished:
-                task = pending.pop(fut)
-                res = fut.result()
-                done[task["key"]] = res
-                checkpoint.add(task, res)
-                text = (f"net metabolic {res['net_metabolic_w_per_kg']:.3f} W/kg, falls {res['falls']}" if res["ok"]
-                        else res["error"])
-                print(f"[{len(done):3d}/{total}] {task['key']:<44} {text} ({res['wall_s']:.1f} s)", flush=True)
-
-
-def variant_table(done: dict[str, dict[str, Any]], label: str, names: list[str]) -> dict[str, float]:
-    """{profile: % net metabolic reduction against the variant's zero run} (NaN where a run failed)."""
-    zero = done.get(f"{label}/zero", {})
-    out = {}
-    for name in names:
-        run = done.get(f"{label}/{name}", {})
-        ok = zero.get("ok") and run.get("ok")
-        out[name] = reduction_pct(zero["net_metabolic_w_per_kg"], run["net_metabolic_w_per_kg"]) if ok else math.nan
-    return out
+def variant_results(done: dict[str, dict[str, Any]], label: str) -> dict[str, dict[str, Any]]:
+    """One variant's results under section 4's own keys (``sweep/flat/<user>/<profile>``)."""
+    prefix = f"{label}/"
+    return {k[len(prefix):]: v for k, v in done.items() if k.startswith(prefix)}
 
 
 def summary_lines(tables: dict[str, dict[str, float]], zero_rates: dict[str, float]) -> list[str]:
@@ -186,22 +136,22 @@ def main(argv: list[str] | None = None) -> int:
     variants: list[tuple[str, float] | None] = [None, *args.variants]
     checkpoint, stored, path = open_checkpoint(parser, args, "trait_sensitivity")
     tasks = plan(args.user, variants, grid)
-    done = {t["key"]: stored[task_digest(t)][1] for t in tasks if task_digest(t) in stored}
-    todo = [t for t in tasks if t["key"] not in done]
-    print(f"{args.user} on flat ground, {len(variants)} variants x {len(names) + 1} runs: {len(todo)} to do, "
-          f"{len(done)} reused from {path}", flush=True)
+    reused, to_run = reused_results(tasks, stored, 0)
+    print(f"{args.user} on flat ground, {len(variants)} variants x {len(names) + 1} runs: {len(to_run)} to do, "
+          f"{len(reused)} reused from {path}", flush=True)
     t0 = time.perf_counter()
     try:
-        if todo:
-            run_tasks(todo, args.workers, checkpoint, done)
+        done = run_all(to_run, args.workers, 0, checkpoint, reused)
     finally:
         checkpoint.close()
-    tables = {variant_label(v): variant_table(done, variant_label(v), names) for v in variants}
-    falls = {label: sum(done[f"{label}/{n}"].get("falls", 0) for n in ["zero", *names] if done.get(f"{label}/{n}"))
-             for label in tables}
+    per_variant = {variant_label(v): variant_results(done, variant_label(v)) for v in variants}
+    tables = {label: {name: row[args.user] for name, row in sweep_table(res, "flat", (args.user,), grid).items()}
+              for label, res in per_variant.items()}
+    falls = {label: sum(r.get("falls", 0) for r in res.values()) for label, res in per_variant.items()}
     print(f"net metabolic reduction against each variant's own zero-torque run (%), {SWEEP_RUN_S:.0f} s runs, "
           f"the last {SWEEP_WINDOW_S:.0f} s; falls per variant: " + ", ".join(f"{k} {v}" for k, v in falls.items()))
-    zero_rates = {label: done.get(f"{label}/zero", {}).get("net_metabolic_w_per_kg", math.nan) for label in tables}
+    zero_rates = {label: res.get(f"sweep/flat/{args.user}/zero", {}).get("net_metabolic_w_per_kg", math.nan)
+                  for label, res in per_variant.items()}
     for line in summary_lines(tables, zero_rates):
         print("  " + line)
     print(f"wall time {time.perf_counter() - t0:.0f} s")

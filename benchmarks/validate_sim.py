@@ -634,14 +634,27 @@ def task_robust(t: dict[str, Any]) -> dict[str, Any]:
     return _counts(rollout(t["user"], t["terrain"], spec, t["seconds"], t["seed"]))
 
 
+def user_with_gait(user: str, gait: dict[str, float] | None) -> Any:
+    """The suite user ``user``'s spec with the gait traits of ``gait`` replaced (``GaitTraits`` fields);
+    the name itself where ``gait`` is empty or None."""
+    if not gait:
+        return user
+    from olive_bench.specs import load_user
+
+    spec = load_user(user)
+    return dataclasses.replace(spec, gait=dataclasses.replace(spec.gait, **gait))
+
+
 def task_controlled(t: dict[str, Any]) -> dict[str, Any]:
     """One controller for ``seconds``; means over the last ``window_s``: net metabolic rate (W/kg), mean
-    EMG (MVC), mean |human hip torque| (Nm) and exo torque RMS (Nm)."""
+    EMG (MVC), mean |human hip torque| (Nm) and exo torque RMS (Nm). An optional ``gait`` ({trait: value})
+    walks a variant of the user (``benchmarks/trait_sensitivity.py``)."""
     from olive_bench.sim.physiology import BASAL_W_PER_KG
     from olive_bench.sim.simulator import CONTROL_PERIOD_S
 
     record_from = t["seconds"] - t["window_s"]
-    r = rollout(t["user"], t["terrain"], t["controller"], t["seconds"], t["seed"], record_from)
+    user = user_with_gait(t["user"], t.get("gait"))
+    r = rollout(user, t["terrain"], t["controller"], t["seconds"], t["seed"], record_from)
     s = r.series
     return {
         **_counts(r),

@@ -9,6 +9,9 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import trait_sensitivity as ts
+import validate_sim
+
+from olive_bench.specs import load_user
 
 
 def test_variants_parse_and_bad_ones_name_the_valid_traits() -> None:
@@ -20,18 +23,22 @@ def test_variants_parse_and_bad_ones_name_the_valid_traits() -> None:
 
 
 def test_a_variant_changes_one_trait_only() -> None:
-    base = ts.variant_user("P1", None)
-    v = ts.variant_user("P1", ("stance_fraction", 0.63))
+    base = load_user("P1")
+    v = validate_sim.user_with_gait("P1", {"stance_fraction": 0.63})
     assert v.gait.stance_fraction == 0.63 and base.gait.stance_fraction != 0.63
     assert v.gait.cadence_spm == base.gait.cadence_spm and v.mass_kg == base.mass_kg and v.name == "P1"
+    assert validate_sim.user_with_gait("P1", None) == "P1"  # the suite user itself
 
 
 def test_plan_runs_every_profile_and_the_zero_run_once_per_variant_from_one_seed() -> None:
     grid = [{"name": "a", "onset": 0.1, "peak": 0.2, "end": 0.3, "peak_fraction": 0.5}]
     tasks = ts.plan("P1", [None, ("swing_timing", 0.06)], grid)
-    assert [t["key"] for t in tasks] == ["as specified/zero", "as specified/a", "swing_timing=0.06/zero",
-                                         "swing_timing=0.06/a"]
-    assert len({t["seed"] for t in tasks}) == 1
+    assert [t["key"] for t in tasks] == ["as specified/sweep/flat/P1/zero", "as specified/sweep/flat/P1/a",
+                                         "swing_timing=0.06/sweep/flat/P1/zero", "swing_timing=0.06/sweep/flat/P1/a"]
+    assert len({t["seed"] for t in tasks}) == 1 and {t["kind"] for t in tasks} == {"controlled"}
+    assert [t.get("gait") for t in tasks] == [None, None, {"swing_timing": 0.06}, {"swing_timing": 0.06}]
+    done = {t["key"]: {"ok": True} for t in tasks}
+    assert set(ts.variant_results(done, "swing_timing=0.06")) == {"sweep/flat/P1/zero", "sweep/flat/P1/a"}
 
 
 def test_summary_reports_what_the_base_best_and_the_universal_profile_lose() -> None:
