@@ -10,8 +10,7 @@ zero-torque run and every profile of section 4's grid plus ``sweep_bracket.EXTRA
 section 4's seed for that user, ``validate_sim``'s controlled-run task with a ``gait`` change; each variant practises its own motor memory
 first). It prints, per variant, its zero-torque net metabolic rate (a variant far above the user's own walks
 another gait, and its table says little about assistance timing), its best profile and reduction, and what
-the unchanged user's best profile
-and the most universal profile of the union grid on P1-P6 (``B2 +0.75 40-55-90``, measured on seeds 0-4)
+the unchanged user's best profile and the most universal profile of the union grid on P1-P6 (``B2 +0.75 40-55-90``, measured on seeds 0-4)
 fall short of it (pp). A variant whose shortfalls exceed 2 pp is one whose difference section 4 would see.
 
 Finished runs go to a checkpoint (``--checkpoint``) that the same command reuses, so an interrupted run
