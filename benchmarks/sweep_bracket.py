@@ -41,14 +41,13 @@ from validate_sim import (
     PEAK_KEY,
     PERSONALISATION_MARGIN_PP,
     REPO_ROOT,
-    SWEEP_RUN_S,
     SWEEP_USERS,
-    SWEEP_WINDOW_S,
     TaskCheckpoint,
     closest_to_universal,
     code_fingerprint,
     reused_results,
     run_all,
+    sweep_run_tasks,
     sweep_table,
     task_seed,
 )
@@ -96,14 +95,8 @@ def load_section4(path: Path) -> tuple[int, dict[str, dict[str, Any]]]:
 def plan(seed: int, grid: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Section 4's tasks (``validate_sim.plan_tasks``' form) for the zero run and ``grid``, every user, each
     key prefixed by the seed (``seed<N>/sweep/flat/<user>/<profile>``; ``unprefixed`` takes it off)."""
-    tasks = []
-    for user in SWEEP_USERS:
-        user_seed = task_seed(seed, f"sweep/flat/{user}")
-        for name, spec in [("zero", {"kind": "zero"})] + [(p["name"], {"kind": "timing", **p}) for p in grid]:
-            tasks.append({"key": f"seed{seed}/sweep/flat/{user}/{name}", "kind": "controlled", "user": user,
-                          "terrain": "flat", "controller": spec, "profile": name, "seconds": SWEEP_RUN_S,
-                          "window_s": SWEEP_WINDOW_S, "seed": user_seed})
-    return tasks
+    return [task for user in SWEEP_USERS
+            for task in sweep_run_tasks("flat", user, grid, task_seed(seed, f"sweep/flat/{user}"), f"seed{seed}/")]
 
 
 def unprefixed(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -168,6 +161,15 @@ def mean_table(tables: list[dict[str, dict[str, float]]]) -> dict[str, dict[str,
     return {p: {u: sum(t[p][u] for t in tables) / len(tables) for u in SWEEP_USERS} for p in tables[0]}
 
 
+def pooled_lines(grid_label: str, grid_tables: list[dict[str, dict[str, float]]],
+                 union_tables: list[dict[str, dict[str, float]]]) -> list[str]:
+    """``describe`` of the seeds' mean table on a grid (named ``grid_label``) and on the union grid, and
+    the users' bests on the union grid."""
+    pooled = mean_table(union_tables)
+    return [describe(grid_label, mean_table(grid_tables)), describe("union grid".ljust(len(grid_label)), pooled),
+            "bests on the union grid: " + bests_line(pooled)]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("files", nargs="+", type=Path, help="validate_sim.py --json files with section 4")
@@ -201,10 +203,8 @@ def main(argv: list[str] | None = None) -> int:
         checkpoint.close()
     if len(records) > 1:
         print(f"pooled over seeds {', '.join(map(str, seeds))} (mean table):")
-        print("  " + describe("recorded grid", mean_table(recorded_tables)))
-        pooled = mean_table(union_tables)
-        print("  " + describe("union grid   ", pooled))
-        print("  bests on the union grid: " + bests_line(pooled))
+        for line in pooled_lines("recorded grid", recorded_tables, union_tables):
+            print("  " + line)
     print(f"wall time {time.perf_counter() - t0:.0f} s")
     return 0
 

@@ -37,6 +37,7 @@ from validate_sim import (
     reused_results,
     run_all,
     sweep_grid,
+    sweep_run_tasks,
     sweep_table,
     task_seed,
 )
@@ -80,17 +81,8 @@ def plan(user: str, variants: list[tuple[str, float] | None], grid: list[dict[st
     change; none for the user as specified), all from section 4's seed for ``user``; keys
     ``<variant label>/sweep/flat/<user>/<profile>``."""
     seed = task_seed(0, f"sweep/flat/{user}")
-    tasks = []
-    for v in variants:
-        gait = {v[0]: v[1]} if v else None
-        for name, spec in [("zero", {"kind": "zero"})] + [(p["name"], {"kind": "timing", **p}) for p in grid]:
-            task = {"key": f"{variant_label(v)}/sweep/flat/{user}/{name}", "kind": "controlled", "user": user,
-                    "terrain": "flat", "controller": spec, "profile": name, "seconds": SWEEP_RUN_S,
-                    "window_s": SWEEP_WINDOW_S, "seed": seed}
-            if gait:
-                task["gait"] = gait
-            tasks.append(task)
-    return tasks
+    return [task for v in variants
+            for task in sweep_run_tasks("flat", user, grid, seed, f"{variant_label(v)}/", {v[0]: v[1]} if v else None)]
 
 
 def variant_results(done: dict[str, dict[str, Any]], label: str) -> dict[str, dict[str, Any]]:

@@ -48,16 +48,15 @@ from sweep_bracket import (
     describe,
     extra_grid,
     load_section4,
-    mean_table,
     open_checkpoint,
+    pooled_lines,
 )
 from validate_sim import (
-    SWEEP_RUN_S,
     SWEEP_USERS,
-    SWEEP_WINDOW_S,
     reused_results,
     run_all,
     sweep_grid,
+    sweep_run_tasks,
     sweep_table,
     task_seed,
 )
@@ -120,22 +119,12 @@ def plan(seed: int, spreads: list[float], traits: tuple[str, ...], grid: list[di
          ) -> list[dict[str, Any]]:
     """Section 4's tasks for the zero run and ``grid``: the reference user's once (``seed<N>/sweep/flat/P1/...``),
     every other user's per spread (``spread<s>/seed<N>/sweep/flat/<user>/...``, with its ``gait`` change)."""
-    tasks = []
-    runs = [("zero", {"kind": "zero"})] + [(p["name"], {"kind": "timing", **p}) for p in grid]
-    users: list[tuple[str, str, dict[str, float]]] = [(f"seed{seed}", REFERENCE_USER, {})]
+    users: list[tuple[str, str, dict[str, float]]] = [(f"seed{seed}/", REFERENCE_USER, {})]
     for s in spreads:
         gaits = spread_gaits(s, traits)
-        users += [(f"{spread_label(s)}/seed{seed}", u, gaits[u]) for u in SWEEP_USERS if u != REFERENCE_USER]
-    for prefix, user, gait in users:
-        user_seed = task_seed(seed, f"sweep/flat/{user}")
-        for name, spec in runs:
-            task = {"key": f"{prefix}/sweep/flat/{user}/{name}", "kind": "controlled", "user": user,
-                    "terrain": "flat", "controller": spec, "profile": name, "seconds": SWEEP_RUN_S,
-                    "window_s": SWEEP_WINDOW_S, "seed": user_seed}
-            if gait:
-                task["gait"] = gait
-            tasks.append(task)
-    return tasks
+        users += [(f"{spread_label(s)}/seed{seed}/", u, gaits[u]) for u in SWEEP_USERS if u != REFERENCE_USER]
+    return [task for prefix, user, gait in users
+            for task in sweep_run_tasks("flat", user, grid, task_seed(seed, f"sweep/flat/{user}"), prefix, gait)]
 
 
 def spread_results(done: dict[str, dict[str, Any]], seed: int, spread: float) -> dict[str, dict[str, Any]]:
@@ -212,17 +201,15 @@ def main(argv: list[str] | None = None) -> int:
                 for line in user_lines(spread_gaits(s, args.traits), recorded, res):
                     print("    " + line)
                 print("    " + describe("section 4 grid", own))
-                print("    " + describe("union grid    ", union))
+                print("    " + describe("union grid".ljust(14), union))
                 print("    bests on the union grid: " + bests_line(union), flush=True)
     finally:
         checkpoint.close()
     if len(records) > 1:
         for s in args.spreads:
             print(f"spread {s:g}, pooled over seeds {', '.join(map(str, seeds))} (mean table):")
-            print("  " + describe("section 4 grid", mean_table([t[0] for t in tables[s]])))
-            pooled = mean_table([t[1] for t in tables[s]])
-            print("  " + describe("union grid    ", pooled))
-            print("  bests on the union grid: " + bests_line(pooled))
+            for line in pooled_lines("section 4 grid", [t[0] for t in tables[s]], [t[1] for t in tables[s]]):
+                print("  " + line)
     print(f"wall time {time.perf_counter() - t0:.0f} s")
     return 0
 

@@ -727,6 +727,22 @@ def sections_needing(key: str) -> set[str]:
     raise ValueError(f"unknown task key {key!r}")
 
 
+def sweep_run_tasks(terrain: str, user: str, grid: list[dict[str, Any]], user_seed: int, prefix: str = "",
+                    gait: dict[str, float] | None = None) -> list[dict[str, Any]]:
+    """Section 4's zero-torque run and one run of each timing profile of ``grid`` for ``user`` on ``terrain``
+    (``SWEEP_RUN_S`` s from ``user_seed``), keyed ``<prefix>sweep/<terrain>/<user>/<profile>``; with
+    ``gait``, the user's gait traits changed (``user_with_gait``)."""
+    tasks = []
+    for name, spec in [("zero", {"kind": "zero"})] + [(p["name"], {"kind": "timing", **p}) for p in grid]:
+        task = {"key": f"{prefix}sweep/{terrain}/{user}/{name}", "kind": "controlled", "user": user,
+                "terrain": terrain, "controller": spec, "profile": name, "seconds": SWEEP_RUN_S,
+                "window_s": SWEEP_WINDOW_S, "seed": user_seed}
+        if gait:
+            task["gait"] = gait
+        tasks.append(task)
+    return tasks
+
+
 def plan_tasks(args: argparse.Namespace, robust_users: tuple[str, ...], terrains: tuple[str, ...]
                ) -> list[dict[str, Any]]:
     """Every task that does not depend on another task's result, longest first within each section."""
@@ -742,11 +758,7 @@ def plan_tasks(args: argparse.Namespace, robust_users: tuple[str, ...], terrains
     for terrain, users in (("flat", SWEEP_USERS), ("stairs", (REFERENCE_USER,))):
         for user in users:
             user_seed = task_seed(seed, f"sweep/{terrain}/{user}")
-            profiles = [("zero", {"kind": "zero"})] + [(p["name"], {"kind": "timing", **p}) for p in grid]
-            for name, spec in profiles:
-                tasks.append({"key": f"sweep/{terrain}/{user}/{name}", "kind": "controlled", "user": user,
-                              "terrain": terrain, "controller": spec, "profile": name, "seconds": SWEEP_RUN_S,
-                              "window_s": SWEEP_WINDOW_S, "seed": user_seed})
+            tasks.extend(sweep_run_tasks(terrain, user, grid, user_seed))
             tasks.append({"key": f"sweep/{terrain}/{user}/{DITHER}", "kind": "controlled", "user": user,
                           "terrain": terrain, "profile": DITHER, "seconds": SWEEP_RUN_S,
                           "controller": {"kind": "random", "seed": user_seed, "amplitude": DITHER_FRACTION},
