@@ -28,7 +28,7 @@ Every finished run goes to a checkpoint (``--checkpoint``, default
 ``benchmarks/results/trait_spread.tasks.jsonl``) that the same command reuses: an interrupted run loses no
 finished run.
 
-    python benchmarks/trait_spread.py benchmarks/records/validate_8000f12_seed0.json     # s = 2: 198 runs, ~14 min
+    python benchmarks/trait_spread.py benchmarks/records/validate_8000f12_seed0.json     # s = 2: 198 runs, 12 min on 2 workers
     python benchmarks/trait_spread.py benchmarks/records/validate_8000f12_seed0.json --spreads 1.5,3
 """
 
