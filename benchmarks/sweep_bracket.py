@@ -92,6 +92,17 @@ def load_section4(path: Path) -> tuple[int, dict[str, dict[str, Any]]]:
     return seed, {k: v for k, v in tasks.items() if k.startswith("sweep/flat/")}
 
 
+def load_records(parser: argparse.ArgumentParser, paths: list[Path]
+                 ) -> list[tuple[Path, int, dict[str, dict[str, Any]]]]:
+    """(path, seed, flat sweep results) of each ``validate_sim.py --json`` file (``load_section4``); a
+    parser error unless the files come from different seeds."""
+    records = [(path, *load_section4(path)) for path in paths]
+    seeds = [seed for _, seed, _ in records]
+    if len(set(seeds)) != len(seeds):
+        parser.error(f"the files must come from different --seed values; got seeds {seeds}")
+    return records
+
+
 def plan(seed: int, grid: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Section 4's tasks (``validate_sim.plan_tasks``' form) for the zero run and ``grid``, every user, each
     key prefixed by the seed (``seed<N>/sweep/flat/<user>/<profile>``; ``unprefixed`` takes it off)."""
@@ -175,10 +186,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("files", nargs="+", type=Path, help="validate_sim.py --json files with section 4")
     add_run_arguments(parser, "sweep_bracket")
     args = parser.parse_args(argv)
-    records = [(path, *load_section4(path)) for path in args.files]
+    records = load_records(parser, args.files)
     seeds = [seed for _, seed, _ in records]
-    if len(set(seeds)) != len(seeds):
-        parser.error(f"the files must come from different --seed values; got seeds {seeds}")
     extra = extra_grid()
     checkpoint, stored, path = open_checkpoint(parser, args, "sweep_bracket")
     t0 = time.perf_counter()

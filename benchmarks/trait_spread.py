@@ -47,7 +47,7 @@ from sweep_bracket import (
     bests_line,
     describe,
     extra_grid,
-    load_section4,
+    load_records,
     open_checkpoint,
     pooled_lines,
 )
@@ -174,10 +174,8 @@ def main(argv: list[str] | None = None) -> int:
                              f"valid: {', '.join(SPREAD_TRAITS)})")
     add_run_arguments(parser, "trait_spread")
     args = parser.parse_args(argv)
-    records = [(path, *load_section4(path)) for path in args.files]
+    records = load_records(parser, args.files)
     seeds = [seed for _, seed, _ in records]
-    if len(set(seeds)) != len(seeds):
-        parser.error(f"the files must come from different --seed values; got seeds {seeds}")
     grid = sweep_grid("limit")
     union_grid = grid + extra_grid()
     checkpoint, stored, path = open_checkpoint(parser, args, "trait_spread")
