@@ -211,6 +211,27 @@ FOREFOOT_PITCH_RAD = 0.2
 """On stairs the forefoot lands first (Riener 2002): foot pitch (toe down) at touch-down."""
 TOE_OFF_PITCH_RAD = -0.8
 """Foot pitch (toe down) at lift-off."""
+HEEL_RISE_LEAD = 0.25
+"""The stance heel starts to rise this fraction of the gait cycle before toe-off (at 35 % of the cycle for a
+stance fraction of 0.60; normative heel-off about 30-40 %, Perry and Burnfield 2010)."""
+HEEL_RISE_EXPONENT = 2.0
+"""The heel rises as ``smooth5(u) ** HEEL_RISE_EXPONENT`` of the way from heel-off (u = 0) to toe-off (u = 1):
+slowly at first, then quickly in pre-swing, so the hip keeps extending until about the other foot's heel
+strike. Until 2026-12-24 the lead was 0.22 and the rise linear (exponent 1): P1's peak hip extension came
+at 47 % of the cycle (``validate_sim.py`` section 1; normative 52-56 %). Measured with the pace regulator
+(flat, zero torque, seed 0; P1's peak hip extension from ``benchmarks/gait_phases.py``, and the largest
+mean landing shift of P1-P6 from ``benchmarks/landing_shift.py``, 40 s after 10 s), lead and exponent:
+0.22 and 1: 45 %, 1.4 cm; 0.23 and 2: 49 %, 3.4 cm; 0.24 and 2: 49 %, 2.7 cm; 0.25 and 2: 49 %, 2.6 cm
+(P4; Older 4.1 cm); 0.25 and 2.5: 49 %, 3.6 cm; 0.26 and 2.5: 49 %, 3.0 cm; 0.24 and 2.5: 49 %, 4.2 cm;
+0.25 and 3: 49 %, 4.5 cm. A later heel rise lowers the pelvis in double support (P4's planned low
+0.864 m against 0.873 with 0.26 and 2.5), so the swing foot touches down early, while the hip's late-swing
+overshoot (``_HIP_OVERSHOOT_RAD``) still carries it forward: it lands past its foothold. This sagittal
+model, with no pelvic rotation or obliquity, cannot keep the pelvis up."""
+STAIR_HEEL_RISE = (0.22, 1.0)
+"""Heel-rise lead and exponent on stairs: those of level ground until 2026-12-24. With the later rise of
+level ground there, P1's descending feet were re-anchored one tread up (+0.16 m) at every footfall
+(``tests/test_physics.py``), and its stair descent absorbed 1.19 m x body weight of work at the knees
+in place of about one flight's 1.36 (``tests/test_lift_work.py``)."""
 _TRUNK_LEAN_RAD = (0.0, 0.08, -0.03, 0.06, -0.04)
 """Extra forward lean of the pelvis per gait mode (rad)."""
 _KNEE_PEAK_RAD = tuple(np.radians([62.0, 95.0, 85.0, 66.0, 60.0]))
@@ -360,6 +381,8 @@ class GaitPlanner:
         g = user.gait
         self.level_step_s = 60.0 / g.cadence_spm
         self.level_step_m = g.speed_mps * self.level_step_s
+        self.pace = 1.0
+        """Multiple of ``level_step_m`` that the user wants on level ground (set by the pace regulator)."""
         self.stance_fraction = g.stance_fraction
         self._preswing_start = g.stance_fraction - 0.1
         # the user's own swing timing: when the knee reaches its swing peak; the hip's peak stays at
@@ -443,7 +466,7 @@ class GaitPlanner:
         ahead = terrain.kind_code[terrain.index(np.array([prev.x + 2.0 * self.level_step_m]))[0]]
         if ahead != terrain.kind_code[prev_i]:
             vary = 1.0
-        level = min(max(self.level_step_m * vary, last_len - MAX_STEP_SHORTENING_M), last_len + MAX_STEP_LENGTHENING_M)
+        level = min(max(self.level_step_m * self.pace * vary, last_len - MAX_STEP_SHORTENING_M), last_len + MAX_STEP_LENGTHENING_M)
         slope = min(max(self.level_step_m * SLOPE_STEP_SCALE * vary, last_len - MAX_STEP_SHORTENING_M),
                     last_len + MAX_STEP_LENGTHENING_M)
         want = np.where(kinds == _SLOPE, slope, level)
@@ -485,7 +508,7 @@ class GaitPlanner:
         """
         if rng is not None:
             self._variability_rng = rng
-        L = self.level_step_m
+        L = self.level_step_m * self.pace
         t_left = -self._step_duration(0, 0)
         self.footfalls = []
         for t, x, side in ((t_left - self._step_duration(0, 1), x0 - 1.5 * L, 1), (t_left, x0 - 0.5 * L, 0),
@@ -545,7 +568,8 @@ class GaitPlanner:
     def _stance_foot(self, f: Footfall, phase: float, side: int) -> tuple[float, float, float, float]:
         """Ankle (x, z), foot pitch and centre of pressure (heel 0 to ball 1) of a stance foot at ``phase``."""
         beta = self.stance_fraction
-        load_end, heel_off = 0.08, beta - 0.22
+        lead, exponent = STAIR_HEEL_RISE if f.mode in _STAIR_MODES else (HEEL_RISE_LEAD, HEEL_RISE_EXPONENT)
+        load_end, heel_off = 0.08, beta - lead
         if load_end <= phase < heel_off:  # foot flat
             return f.x, f.z, f.pitch, (phase - load_end) / (heel_off - load_end)
         if phase < load_end and f.mode not in _STAIR_MODES:  # heel rocker: landing pitch to foot-flat
@@ -558,7 +582,7 @@ class GaitPlanner:
         if phase < load_end:
             p = f.pitch - FOREFOOT_PITCH_RAD * (1.0 - smooth5(phase / load_end))
         else:
-            u = smooth5((phase - heel_off) / (beta - heel_off))
+            u = smooth5((phase - heel_off) / (beta - heel_off)) ** exponent
             p = f.pitch + (TOE_OFF_PITCH_RAD - f.pitch) * u
         vx, vz = rot(self.ball, p)
         return (f.x + bx) - vx, (f.z + bz) - vz, p, 1.0
@@ -999,6 +1023,9 @@ class MotorMemory:
     gait mode, learned with ``base`` so that the pelvis guide carries nothing on average.
     ``expected_exo``: (modes, 2, PHASE_BINS) hip assistance (Nm) the user has learned to expect and
     no longer produces themselves; it keeps adapting during every session at ``adaptation_rate``.
+    ``pace_step`` and ``pace_push``: the user's level-ground step length as a multiple of their planned
+    one (at most 1) and their extra level-ground push (N, at least 0), by which they keep walking at
+    their preferred speed; both keep adapting during every session (``ExoSimulator._keep_pace``).
     """
 
     def __init__(self, adaptation_rate: float) -> None:
@@ -1007,6 +1034,8 @@ class MotorMemory:
         self.push = np.zeros(n)
         self.lift = np.zeros(n)
         self.expected_exo = np.zeros((n, 2, PHASE_BINS))
+        self.pace_step = 1.0
+        self.pace_push = 0.0
         self.adaptation_rate = adaptation_rate
         self.warmup_falls = 0
         """Falls during the practice walk that produced this memory (0 for a healthy simulated user)."""
@@ -1019,6 +1048,7 @@ class MotorMemory:
         self.push[:] = other.push
         self.lift[:] = other.lift
         self.expected_exo[:] = other.expected_exo
+        self.pace_step, self.pace_push = other.pace_step, other.pace_push
 
     def feedforward(self, mode: Sequence[int], phase: Sequence[float]) -> list[list[float]]:
         """(2, 3) learned torques (Nm) at the legs' current mode (2,) and phase (2,)."""

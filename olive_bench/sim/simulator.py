@@ -28,6 +28,7 @@ from olive_bench.sim.gait_events import FootLoads
 from olive_bench.sim.human import BASE_LEARNING_RATE, GaitPlanner, MotorMemory
 from olive_bench.sim.kernels import kernels
 from olive_bench.sim.model import (
+    GRAVITY_MPS2,
     TIMESTEP_S,
     BodyDims,
     Gains,
@@ -81,6 +82,28 @@ CLOCK_WARP_PER_M = 3.0
 """Relative gait-clock rate change per metre of pelvis lead over the plan."""
 MAX_CLOCK_SLOWDOWN = 0.15
 MAX_CLOCK_SPEEDUP = 0.03
+PACE_FILTER_S = 1.0
+"""Time constant (s) of the low-pass filter on the pelvis's forward speed that the pace regulator reads
+(about one stride, so it sees the mean speed, not the within-stride swing)."""
+PACE_STEP_GAIN_PER_S = 0.1
+"""Pace regulator, for a walker faster than their preferred speed: the level-ground step length, as a
+multiple of the planned one (``MotorMemory.pace_step``, at most 1), shrinks at this rate per unit of
+relative excess speed (filtered speed above the preferred speed, as a fraction of it): 10 % too fast
+shortens the steps by 1 % per second. People keep close to their preferred walking speed on level ground
+(self-selected speed, near the least energy per distance: Ralston 1958). Without the regulator a foot
+that lands past its foothold moves the plan on (``LATE_LANDING_UNTIL``): without the regulator (flat,
+zero torque, seed 0, 40 s after 10 s, ``benchmarks/landing_shift.py``) Older walked 1.129 m/s against 1.00,
+HeavyTall 1.285 and P4 1.287 against 1.20, P1 1.198 against 1.25 and P5 1.312 against 1.35."""
+PACE_STEP_MIN = 0.8
+"""Shortest step-length multiple of the pace regulator."""
+PACE_PUSH_GAIN = 50.0
+"""Pace regulator, for a walker slower than their preferred speed: the level-ground push
+(``MotorMemory.pace_push``, N, at least 0) grows by this many newtons per second per m/s of shortfall. A
+walker behind its plan is slowed by the gait clock (``CLOCK_WARP_PER_M``); lengthening its steps instead
+widened the hip's range (P1, with a step-length regulator both ways and the heel rise of lead 0.26 and
+exponent 2.5: a 3 % longer step, the hip's range 53 deg, peak flexion 40.7 deg against 34-37)."""
+PACE_PUSH_MAX_WEIGHT = 0.1
+"""Largest pace push as a fraction of body weight."""
 WARMUP_STRIDES = 24
 """Fewest unassisted strides in one lap of practice (the user's own torque pattern, once per user and terrain)."""
 PRACTICE_LAPS = 3.0
@@ -256,6 +279,8 @@ class ExoSimulator:
         self._foot_bodies: list[int] = self.h.foot_bodies.tolist()
         self._foot_loads = FootLoads(self.model, self._foot_bodies)
         self._dof_pitch = int(self.h.dof_root[2])
+        self._dof_x = int(self.h.dof_root[0])
+        self._pace_push_max = PACE_PUSH_MAX_WEIGHT * self.total_mass_kg * GRAVITY_MPS2
         self._balance = TrunkBalance(self.data, self._qpos_root[2], self._dof_pitch,
                                      (int(self.h.act_ff[0, 0]), int(self.h.act_ff[1, 0])),
                                      float(self.gains.trunk_kp), float(self.gains.trunk_kv))
@@ -319,12 +344,15 @@ class ExoSimulator:
         mujoco.mj_resetData(self.model, self.data)
         self._balance.set_period((0.0, 0.0), (0.0, 0.0), 0.0, 0.0)  # the pose's mj_forward leaves ctrl at zero
         self.time = self.clock = self.lap_offset = 0.0
+        self.planner.pace = self.memory.pace_step
         tg = self.planner.reset(START_X_M, gait_rng)
         self._set_pose(tg.q, tg.dq, tg.pelvis, tg.pelvis_vel)
         self._u_prev = [0.0, 0.0]
         self._strut_mag_prev = np.zeros(2)
         """Strut force magnitudes (N) at the last sample of the previous period."""
         self._x_ref = tg.pelvis[0]
+        self._speed_lp = self.user.gait.speed_mps
+        """The pelvis's forward speed (m/s), low-passed over ``PACE_FILTER_S``."""
         self._catch_until = -1.0
         self._level_s = LEVEL_SETTLE_S
         """Time since a leg last walked a slope or stairs (s); a session starts as if settled on level ground."""
@@ -347,14 +375,15 @@ class ExoSimulator:
         loads = self._foot_loads(d)
         tg = self.planner.targets(self.clock, CONTROL_PERIOD_S * warp, CONTROL_PERIOD_S, ankles_x, loads)
         self.clock += CONTROL_PERIOD_S * warp
+        self._keep_pace(float(d.qvel[self._dof_x]), level=max(tg.mode) == 0)
         self._x_ref = tg.pelvis[0]
         modes, phases = tg.mode, tg.phase
         stance_modes = [mode for mode, st in zip(modes, tg.stance) if st]
         m_now = max(stance_modes) if stance_modes else 0
         joints = [[qpos[i] for i in row] for row in self._qpos_leg]
         pelvis = [qpos[i] for i in self._qpos_root]
-        support = self.planner.support_torques(tg, joints, pelvis, float(self.memory.push[m_now]),
-                                               float(self.memory.lift[m_now]))
+        push = float(self.memory.push[m_now]) + (self.memory.pace_push if m_now == 0 else 0.0)
+        support = self.planner.support_torques(tg, joints, pelvis, push, float(self.memory.lift[m_now]))
         learned = self.memory.feedforward(modes, phases)
         ff = [[s_row[0] + l_row[0], s_row[1] + l_row[1], s_row[2] + l_row[2]]
               for s_row, l_row in zip(support, learned)]  # Nm
@@ -522,6 +551,19 @@ class ExoSimulator:
             self._balance.reference_step()
         mujoco.mj_forward(self.model, self.data)
 
+    def _keep_pace(self, speed: float, level: bool) -> None:
+        """Keep the user's preferred speed on level ground: shorter steps when faster, a harder push when
+        slower (a split-range integrator on the pelvis's filtered forward ``speed``, m/s). It adapts only
+        while both legs walk on level ground (``level``)."""
+        self._speed_lp += (speed - self._speed_lp) * (CONTROL_PERIOD_S / PACE_FILTER_S)
+        mem = self.memory
+        if level:
+            preferred = self.user.gait.speed_mps
+            shortfall = (preferred - self._speed_lp) * CONTROL_PERIOD_S  # m/s x s
+            mem.pace_step = min(max(mem.pace_step + PACE_STEP_GAIN_PER_S * shortfall / preferred, PACE_STEP_MIN), 1.0)
+            mem.pace_push = min(max(mem.pace_push + PACE_PUSH_GAIN * shortfall, 0.0), self._pace_push_max)
+        self.planner.pace = mem.pace_step
+
     def _body_touches_ground(self) -> bool:
         """Whether the trunk or a thigh touches the terrain.
 
@@ -545,6 +587,7 @@ def _warm_memory(user: UserSpec, device: DeviceSpec, terrain_spec: TerrainSpec) 
     mem.base[:], mem.push[:], mem.lift[:] = stored["base"], stored["push"], stored["lift"]
     mem.warmup_falls = int(stored["warmup_falls"])
     mem.reference_activation = float(stored["reference_activation"])
+    mem.pace_step, mem.pace_push = float(stored["pace_step"]), float(stored["pace_push"])
     return mem
 
 
