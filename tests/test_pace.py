@@ -9,7 +9,13 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import landing_shift
 from olive_bench.sim import memory_store, simulator
-from olive_bench.sim.simulator import CONTROL_PERIOD_S, PACE_PUSH_MAX_WEIGHT, PACE_STEP_MIN, ExoSimulator
+from olive_bench.sim.simulator import (
+    CONTROL_PERIOD_S,
+    PACE_CLEAR_M,
+    PACE_PUSH_MAX_WEIGHT,
+    PACE_STEP_MIN,
+    ExoSimulator,
+)
 
 
 def _regulated(sim: ExoSimulator, speed: float, seconds: float, level: bool = True) -> None:
@@ -17,7 +23,7 @@ def _regulated(sim: ExoSimulator, speed: float, seconds: float, level: bool = Tr
         sim._keep_pace(speed, level)
 
 
-def test_split_range_shorter_steps_when_fast_and_a_push_when_slow():
+def test_shorter_steps_when_fast_and_a_push_when_slow():
     sim = ExoSimulator("P1", "flat")
     sim.reset(np.random.default_rng(0))
     preferred = sim.user.gait.speed_mps
@@ -30,7 +36,7 @@ def test_split_range_shorter_steps_when_fast_and_a_push_when_slow():
     assert 0.9 < mem.pace_step < 0.995
     assert sim.planner.pace == mem.pace_step
 
-    _regulated(sim, 0.9 * preferred, 60.0)  # then too slow: the steps come back first, then the push grows
+    _regulated(sim, 0.9 * preferred, 60.0)  # then too slow: the steps come back to the plan and a push grows
     assert mem.pace_step == 1.0
     assert mem.pace_push > 0.0
 
@@ -67,3 +73,17 @@ def test_older_walks_at_its_preferred_speed_and_without_the_regulator_did_not(mo
     finally:
         simulator._warm_memory.cache_clear()
     assert free.speed_ratio > 1.08
+
+
+def test_the_regulator_adapts_only_away_from_slopes_and_stairs():
+    """The stairs and slope laps' landings are 2-3 m long: no sample there is 3 m clear of an incline."""
+    assert all(ExoSimulator("P1", "flat")._pace_ground)
+    assert not any(ExoSimulator("P1", "stairs")._pace_ground)
+    assert not any(ExoSimulator("P1", "slope")._pace_ground)
+    course = ExoSimulator("P1", "course")
+    clear = np.array(course._pace_ground)
+    xs = course.terrain.xs
+    first_flat = course.terrain.spans[0]  # 25 m of flat ground, then stairs
+    inside = (xs > first_flat.x0 + PACE_CLEAR_M + 0.01) & (xs < first_flat.x1 - PACE_CLEAR_M - 0.01)
+    assert clear[inside].all()
+    assert not clear[(xs > first_flat.x1 - PACE_CLEAR_M + 0.01) & (xs < first_flat.x1)].any()

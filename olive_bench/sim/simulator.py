@@ -39,9 +39,9 @@ from olive_bench.sim.model import (
 )
 from olive_bench.sim.physiology import EffortModel
 from olive_bench.sim.sensors import DeviceSensors, EmgSynthesizer
-from olive_bench.sim.terrain import INTENTS, Terrain
+from olive_bench.sim.terrain import INTENTS, RESOLUTION_M, Terrain
 from olive_bench.sim.trunk_balance import TrunkBalance
-from olive_bench.specs import DeviceSpec, TerrainSpec, UserSpec, load_device, load_terrain, load_user
+from olive_bench.specs import SEGMENT_KINDS, DeviceSpec, TerrainSpec, UserSpec, load_device, load_terrain, load_user
 
 CONTROL_PERIOD_S = 0.01
 SUBSTEPS = int(round(CONTROL_PERIOD_S / TIMESTEP_S))
@@ -94,6 +94,12 @@ shortens the steps by 1 % per second. People keep close to their preferred walki
 that lands past its foothold moves the plan on (``LATE_LANDING_UNTIL``): without the regulator (flat,
 zero torque, seed 0, 40 s after 10 s, ``benchmarks/landing_shift.py``) Older walked 1.129 m/s against 1.00,
 HeavyTall 1.285 and P4 1.287 against 1.20, P1 1.198 against 1.25 and P5 1.312 against 1.35."""
+PACE_CLEAR_M = 3.0
+"""The pace regulator adapts only this far (m) or further from any slope or stairs, ahead and behind. On
+the 2 and 3 m landings of the stairs, slope and course laps the walk is slowing for or recovering from a
+flight or a ramp: adapting there (while both legs were on level ground) wound the push up to its bound
+(P1 59 N, P5 65 N), and P1 then had 17 and P5 27 of their 27-30 descending footfalls a minute
+re-anchored one tread up (``torque_spikes.py``, 60 s from a reset; none without the regulator)."""
 PACE_STEP_MIN = 0.8
 """Shortest step-length multiple of the pace regulator."""
 PACE_PUSH_GAIN = 50.0
@@ -281,6 +287,8 @@ class ExoSimulator:
         self._dof_pitch = int(self.h.dof_root[2])
         self._dof_x = int(self.h.dof_root[0])
         self._pace_push_max = PACE_PUSH_MAX_WEIGHT * self.total_mass_kg * GRAVITY_MPS2
+        self._pace_ground: list[bool] = _clear_of_inclines(self.terrain, PACE_CLEAR_M).tolist()
+        """Per terrain sample: whether the pace regulator adapts there (``PACE_CLEAR_M``)."""
         self._balance = TrunkBalance(self.data, self._qpos_root[2], self._dof_pitch,
                                      (int(self.h.act_ff[0, 0]), int(self.h.act_ff[1, 0])),
                                      float(self.gains.trunk_kp), float(self.gains.trunk_kv))
@@ -375,7 +383,8 @@ class ExoSimulator:
         loads = self._foot_loads(d)
         tg = self.planner.targets(self.clock, CONTROL_PERIOD_S * warp, CONTROL_PERIOD_S, ankles_x, loads)
         self.clock += CONTROL_PERIOD_S * warp
-        self._keep_pace(float(d.qvel[self._dof_x]), level=max(tg.mode) == 0)
+        i_pace = int((qpos[self._qpos_x] % self.terrain.lap_m) / RESOLUTION_M) % len(self._pace_ground)
+        self._keep_pace(float(d.qvel[self._dof_x]), level=max(tg.mode) == 0 and self._pace_ground[i_pace])
         self._x_ref = tg.pelvis[0]
         modes, phases = tg.mode, tg.phase
         stance_modes = [mode for mode, st in zip(modes, tg.stance) if st]
@@ -553,8 +562,8 @@ class ExoSimulator:
 
     def _keep_pace(self, speed: float, level: bool) -> None:
         """Keep the user's preferred speed on level ground: shorter steps when faster, a harder push when
-        slower (a split-range integrator on the pelvis's filtered forward ``speed``, m/s). It adapts only
-        while both legs walk on level ground (``level``)."""
+        slower (two integrators of the pelvis's filtered forward ``speed``, m/s, each within its range).
+        They adapt only while ``level``: both legs on level ground, ``PACE_CLEAR_M`` from slopes and stairs."""
         self._speed_lp += (speed - self._speed_lp) * (CONTROL_PERIOD_S / PACE_FILTER_S)
         mem = self.memory
         if level:
@@ -575,6 +584,19 @@ class ExoSimulator:
         body = self._body_geom_ids
         # a Python loop over the pairs: NumPy's fancy indexing of the geom flags cost about 12 us here
         return any(geom1 in body or geom2 in body for geom1, geom2 in self.data.contact.geom[:n].tolist())
+
+
+def _clear_of_inclines(terrain: Terrain, clear_m: float) -> np.ndarray:
+    """(samples,) bool over one lap: level ground (flat or cobbles) with no slope or stairs within
+    ``clear_m`` (m) ahead or behind, the lap taken as periodic."""
+    incline = np.isin(terrain.kind_code, [SEGMENT_KINDS.index("slope"), SEGMENT_KINDS.index("stairs")])
+    n = incline.size
+    if not incline.any():
+        return np.ones(n, dtype=bool)
+    reach = int(math.ceil(clear_m / RESOLUTION_M))
+    padded = np.concatenate([incline[-reach:], incline, incline[:reach]]) if reach < n else np.tile(incline, 3)
+    near = np.lib.stride_tricks.sliding_window_view(padded, 2 * reach + 1).any(axis=1)
+    return ~near[:n] if reach < n else np.zeros(n, dtype=bool)
 
 
 @functools.cache
