@@ -8,6 +8,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import landing_shift
+
 from olive_bench.sim import memory_store, simulator
 from olive_bench.sim.simulator import (
     CONTROL_PERIOD_S,
