@@ -41,7 +41,7 @@ from olive_bench.sim.physiology import EffortModel
 from olive_bench.sim.sensors import DeviceSensors, EmgSynthesizer
 from olive_bench.sim.terrain import INTENTS, RESOLUTION_M, Terrain
 from olive_bench.sim.trunk_balance import TrunkBalance
-from olive_bench.specs import SEGMENT_KINDS, DeviceSpec, TerrainSpec, UserSpec, load_device, load_terrain, load_user
+from olive_bench.specs import DeviceSpec, TerrainSpec, UserSpec, load_device, load_terrain, load_user
 
 CONTROL_PERIOD_S = 0.01
 SUBSTEPS = int(round(CONTROL_PERIOD_S / TIMESTEP_S))
@@ -90,8 +90,8 @@ PACE_STEP_GAIN_PER_S = 0.1
 multiple of the planned one (``MotorMemory.pace_step``, at most 1), shrinks at this rate per unit of
 relative excess speed (filtered speed above the preferred speed, as a fraction of it): 10 % too fast
 shortens the steps by 1 % per second. People keep close to their preferred walking speed on level ground
-(self-selected speed, near the least energy per distance: Ralston 1958). Without the regulator a foot
-that lands past its foothold moves the plan on (``LATE_LANDING_UNTIL``): without the regulator (flat,
+(self-selected speed, near the least energy per distance: Ralston 1958). A foot that lands past its
+foothold moves the plan on (``LATE_LANDING_UNTIL``): without the regulator (flat,
 zero torque, seed 0, 40 s after 10 s, ``benchmarks/landing_shift.py``) Older walked 1.129 m/s against 1.00,
 HeavyTall 1.285 and P4 1.287 against 1.20, P1 1.198 against 1.25 and P5 1.312 against 1.35."""
 PACE_CLEAR_M = 3.0
@@ -287,7 +287,7 @@ class ExoSimulator:
         self._dof_pitch = int(self.h.dof_root[2])
         self._dof_x = int(self.h.dof_root[0])
         self._pace_push_max = PACE_PUSH_MAX_WEIGHT * self.total_mass_kg * GRAVITY_MPS2
-        self._pace_ground: list[bool] = _clear_of_inclines(self.terrain, PACE_CLEAR_M).tolist()
+        self._pace_ground: list[bool] = self.terrain.clear_of_inclines(PACE_CLEAR_M).tolist()
         """Per terrain sample: whether the pace regulator adapts there (``PACE_CLEAR_M``)."""
         self._balance = TrunkBalance(self.data, self._qpos_root[2], self._dof_pitch,
                                      (int(self.h.act_ff[0, 0]), int(self.h.act_ff[1, 0])),
@@ -584,19 +584,6 @@ class ExoSimulator:
         body = self._body_geom_ids
         # a Python loop over the pairs: NumPy's fancy indexing of the geom flags cost about 12 us here
         return any(geom1 in body or geom2 in body for geom1, geom2 in self.data.contact.geom[:n].tolist())
-
-
-def _clear_of_inclines(terrain: Terrain, clear_m: float) -> np.ndarray:
-    """(samples,) bool over one lap: level ground (flat or cobbles) with no slope or stairs within
-    ``clear_m`` (m) ahead or behind, the lap taken as periodic."""
-    incline = np.isin(terrain.kind_code, [SEGMENT_KINDS.index("slope"), SEGMENT_KINDS.index("stairs")])
-    n = incline.size
-    if not incline.any():
-        return np.ones(n, dtype=bool)
-    reach = int(math.ceil(clear_m / RESOLUTION_M))
-    padded = np.concatenate([incline[-reach:], incline, incline[:reach]]) if reach < n else np.tile(incline, 3)
-    near = np.lib.stride_tricks.sliding_window_view(padded, 2 * reach + 1).any(axis=1)
-    return ~near[:n] if reach < n else np.zeros(n, dtype=bool)
 
 
 @functools.cache

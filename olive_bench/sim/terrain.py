@@ -170,6 +170,14 @@ class Terrain:
         win = win[:, start:start + self.xs.size]
         return win.max(axis=2) - win.min(axis=2)
 
+    def clear_of_inclines(self, clear_m: float) -> np.ndarray:
+        """(samples,) bool over one lap: level ground (flat or cobbles) with no slope or stairs within
+        ``clear_m`` (m) ahead or behind, the lap taken as periodic."""
+        incline = np.isin(self.kind_code, [SEGMENT_KINDS.index("slope"), SEGMENT_KINDS.index("stairs")])
+        reach = math.ceil(clear_m / RESOLUTION_M)
+        windows = np.lib.stride_tricks.sliding_window_view(np.pad(incline, reach, mode="wrap"), 2 * reach + 1)
+        return ~windows.any(axis=1)
+
     def max_height(self, x0: float, x1: float, side: int) -> float:
         """Highest surface (m) under foot line ``side`` on [x0, x1] (m)."""
         i0 = math.floor(x0 / RESOLUTION_M)
