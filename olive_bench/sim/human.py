@@ -125,6 +125,22 @@ nearly doubled P5's net metabolic rate on flat ground (1.99 to 3.95 W/kg over 30
 MAX_STEP_LENGTHENING_M = 0.12
 """Largest increase of step length from one step to the next on level ground (m)."""
 MAX_STEP_SHORTENING_M = 0.25
+APPROACH_STEPS = 3
+"""A walker adjusts its step length to arrive at a stair ascent (``APPROACH_TOE_GAP_M``) once the foothold
+it aims for is at most this many of its steps ahead (plus half a step): ``GaitPlanner._approach_step``.
+People regulate their step length over the last steps before stairs and obstacles they see coming
+(unverified). The step change bounds (``MAX_STEP_LENGTHENING_M``, ``MAX_STEP_SHORTENING_M``) still apply."""
+APPROACH_TOE_GAP_M = 0.12
+"""Gap (m) the approach leaves between the front of the last level foot (its ball sphere) and the first
+riser of an ascent. Without the approach the last level foothold fell wherever the step cycle put it.
+P1's flights (zero torque, stairs, 130 s, section 5b's seeds 0-2) cost 4.6-4.8 W/kg when that foot
+stood 0.22-0.44 m behind the riser, and 5.6-8.2 W/kg in 7 of 24 flights: six with it 0.17 m behind, toe
+against the riser, and one 0.47 m behind, from where the next foot landed on the first tread and the one
+after on the same tread again. Which flights a run got changed with any small change of the walk, so a
+single stairs run moved by up to 3 % under a 1 % torque dither. 0.12 m puts P1's ankle 0.30 m behind the
+riser, inside the good range; with it all 24 flights cost 4.6-4.8 W/kg, and over the nine users and
+those three seeds the stairs run's apparent change under the dither fell from 2.3 % to 1.2 % on
+average (absolute). A modelling choice, not a measured human value."""
 MAX_STEP_TIME_CHANGE_S = 0.05
 """Largest change of step time from one step to the next (s), from the last step's actual time: after a
 step that an early strike cut short, the next one is quick too (a recovery step). Steps lengthen back
@@ -410,6 +426,10 @@ class GaitPlanner:
         rough = (terrain.kind_code == _SLOPE) | (terrain.kind_code == _COBBLES)
         self._foothold_ok = (self._spread < 0.005) | rough[None, :]
         """(2, n) per terrain sample and foot line: may the ankle be placed there."""
+        front = self.ball[0] + FOOT_SPHERE_RADIUS_M + APPROACH_TOE_GAP_M
+        self._approach_x = [sp.x0 - front for sp in terrain.spans
+                            if sp.segment.kind == "stairs" and sp.segment.rise_m > 0]
+        """Lap positions (m) of the last level foothold before each stair ascent (``APPROACH_TOE_GAP_M``)."""
         self.footfalls: list[Footfall] = []
         self._z_ref = 0.0
         self._pitch = math.nan
@@ -466,7 +486,10 @@ class GaitPlanner:
         ahead = terrain.kind_code[terrain.index(np.array([prev.x + 2.0 * self.level_step_m]))[0]]
         if ahead != terrain.kind_code[prev_i]:
             vary = 1.0
-        level = min(max(self.level_step_m * self.pace * vary, last_len - MAX_STEP_SHORTENING_M), last_len + MAX_STEP_LENGTHENING_M)
+        wanted = self.level_step_m * self.pace * vary
+        if terrain.kind_code[prev_i] != _STAIRS:
+            wanted = self._approach_step(prev.x, wanted, last_len)
+        level = min(max(wanted, last_len - MAX_STEP_SHORTENING_M), last_len + MAX_STEP_LENGTHENING_M)
         slope = min(max(self.level_step_m * SLOPE_STEP_SCALE * vary, last_len - MAX_STEP_SHORTENING_M),
                     last_len + MAX_STEP_LENGTHENING_M)
         want = np.where(kinds == _SLOPE, slope, level)
@@ -500,6 +523,33 @@ class GaitPlanner:
         lengthen = MAX_STEP_TIME_RECOVERY_S if quick_return else MAX_STEP_TIME_CHANGE_S
         dt = min(max(own, last_dt - MAX_STEP_TIME_CHANGE_S), last_dt + lengthen)
         self.footfalls.append(Footfall(prev.t + max(dt, MIN_STEP_TIME_FRACTION * own), best, z, pitch, side, mode))
+
+    def _approach_step(self, x: float, wanted: float, last_len: float) -> float:
+        """Wanted level step length (m) from a foot at ``x`` (m) after a step of ``last_len`` (m).
+
+        ``wanted`` unless a stair ascent's approach foothold (``APPROACH_TOE_GAP_M``) is at most
+        ``APPROACH_STEPS`` + 0.5 of the user's steps ahead. Then the steps the change bounds would give
+        anyway (lengthening or shortening from ``last_len`` towards ``wanted``) are counted up to the one
+        that misses that foothold by the least per step, and what they miss it by is shared out over them.
+        """
+        step = self.level_step_m * self.pace
+        lap = self.terrain.lap_m
+        for target in self._approach_x:
+            left = (target - x) % lap
+            if not 0.5 * step < left <= (APPROACH_STEPS + 0.5) * step:
+                continue
+            length, reach, first = last_len, 0.0, math.nan
+            count, miss = 0, math.inf
+            for k in range(1, 4 * APPROACH_STEPS):
+                length = min(max(wanted, length - MAX_STEP_SHORTENING_M), length + MAX_STEP_LENGTHENING_M)
+                first = length if k == 1 else first
+                reach += length
+                if abs(left - reach) / k < abs(miss) / max(count, 1):
+                    count, miss = k, left - reach
+                if reach > left + step:
+                    break
+            return first + miss / count
+        return wanted
 
     def reset(self, x0: float, rng: np.random.Generator | None = None) -> GaitTargets:
         """Start walking with the pelvis at ``x0`` (m) at the instant of a right heel strike.
