@@ -89,6 +89,18 @@ def reductions(results: dict[str, dict[str, float] | None]) -> dict[str, dict[st
             for name, means in results.items() if name != "zero"}
 
 
+def parse_seeds(parser: argparse.ArgumentParser, text: str) -> list[int]:
+    """The comma-separated integers of a ``--seeds`` value; exits through ``parser`` if there are none or
+    one is not an integer."""
+    try:
+        seeds = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        parser.error(f"--seeds takes comma-separated integers; got {text!r}")
+    if not seeds:
+        parser.error(f"--seeds names no seed; got {text!r}")
+    return seeds
+
+
 def main(argv: list[str] | None = None) -> None:
     from olive_bench.specs import terrain_names, user_names
 
@@ -100,12 +112,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error(f"--workers must be at least 1; got {args.workers}")
-    try:
-        seeds = [int(x) for x in args.seeds.split(",") if x.strip()]
-    except ValueError:
-        parser.error(f"--seeds takes comma-separated integers; got {args.seeds!r}")
-    if not seeds:
-        parser.error(f"--seeds names no seed; got {args.seeds!r}")
+    seeds = parse_seeds(parser, args.seeds)
     profiles = [("zero", {"kind": "zero"})] + [(p["name"], {"kind": "timing", **p}) for p in sweep_grid("limit")]
     tables = []
     labels: list[str] = []
