@@ -13,8 +13,7 @@ from validate_sim import task_seed
 from olive_bench.sim.human import (
     APPROACH_STEPS,
     APPROACH_TOE_GAP_M,
-    MAX_STEP_LENGTHENING_M,
-    MAX_STEP_SHORTENING_M,
+    bounded_step,
 )
 from olive_bench.sim.model import FOOT_SPHERE_RADIUS_M
 from olive_bench.sim.simulator import ExoSimulator
@@ -28,8 +27,7 @@ def _walk_to_the_stairs(planner, start: float, last_len: float) -> float:
     target = planner._approach_x[0]
     x, prev = start, last_len
     while x <= target - 0.5 * own:
-        length = min(max(planner._approach_step(x, own, prev), prev - MAX_STEP_SHORTENING_M),
-                     prev + MAX_STEP_LENGTHENING_M)
+        length = bounded_step(planner._approach_step(x, own, prev), prev)
         x, prev = x + length, length
     return x
 

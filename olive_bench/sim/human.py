@@ -362,6 +362,12 @@ def _rates(now: Sequence[float], before: Sequence[float], dt: float) -> tuple[fl
     return (now[0] - before[0]) / dt, (now[1] - before[1]) / dt, (now[2] - before[2]) / dt
 
 
+def bounded_step(wanted: float, last_len: float) -> float:
+    """The step length (m) nearest ``wanted`` (m) that the step-change bounds allow after a step of
+    ``last_len`` (m) (``MAX_STEP_SHORTENING_M``, ``MAX_STEP_LENGTHENING_M``)."""
+    return min(max(wanted, last_len - MAX_STEP_SHORTENING_M), last_len + MAX_STEP_LENGTHENING_M)
+
+
 def smooth5(u: float) -> float:
     """Quintic ease from 0 to 1 on u in [0, 1] (zero slope and curvature at both ends)."""
     u = min(max(u, 0.0), 1.0)
@@ -489,9 +495,8 @@ class GaitPlanner:
         wanted = self.level_step_m * self.pace * vary
         if terrain.kind_code[prev_i] != _STAIRS:
             wanted = self._approach_step(prev.x, wanted, last_len)
-        level = min(max(wanted, last_len - MAX_STEP_SHORTENING_M), last_len + MAX_STEP_LENGTHENING_M)
-        slope = min(max(self.level_step_m * SLOPE_STEP_SCALE * vary, last_len - MAX_STEP_SHORTENING_M),
-                    last_len + MAX_STEP_LENGTHENING_M)
+        level = bounded_step(wanted, last_len)
+        slope = bounded_step(self.level_step_m * SLOPE_STEP_SCALE * vary, last_len)
         want = np.where(kinds == _SLOPE, slope, level)
         if terrain.kind_code[prev_i] == _STAIRS:
             want[:] = terrain.tread_m[prev_i]
@@ -538,17 +543,16 @@ class GaitPlanner:
             left = (target - x) % lap
             if not 0.5 * step < left <= (APPROACH_STEPS + 0.5) * step:
                 continue
-            length, reach, first = last_len, 0.0, math.nan
+            length, reach = last_len, 0.0
             count, miss = 0, math.inf
             for k in range(1, 4 * APPROACH_STEPS):
-                length = min(max(wanted, length - MAX_STEP_SHORTENING_M), length + MAX_STEP_LENGTHENING_M)
-                first = length if k == 1 else first
+                length = bounded_step(wanted, length)
                 reach += length
                 if abs(left - reach) / k < abs(miss) / max(count, 1):
                     count, miss = k, left - reach
                 if reach > left + step:
                     break
-            return first + miss / count
+            return bounded_step(wanted, last_len) + miss / count
         return wanted
 
     def reset(self, x0: float, rng: np.random.Generator | None = None) -> GaitTargets:
