@@ -39,7 +39,7 @@ from olive_bench.sim.model import (
 )
 from olive_bench.sim.physiology import EffortModel
 from olive_bench.sim.sensors import DeviceSensors, EmgSynthesizer
-from olive_bench.sim.terrain import INTENTS, RESOLUTION_M, Terrain
+from olive_bench.sim.terrain import INTENTS, Terrain
 from olive_bench.sim.trunk_balance import TrunkBalance
 from olive_bench.specs import DeviceSpec, TerrainSpec, UserSpec, load_device, load_terrain, load_user
 
@@ -383,8 +383,8 @@ class ExoSimulator:
         loads = self._foot_loads(d)
         tg = self.planner.targets(self.clock, CONTROL_PERIOD_S * warp, CONTROL_PERIOD_S, ankles_x, loads)
         self.clock += CONTROL_PERIOD_S * warp
-        i_pace = int((qpos[self._qpos_x] % self.terrain.lap_m) / RESOLUTION_M) % len(self._pace_ground)
-        self._keep_pace(float(d.qvel[self._dof_x]), level=max(tg.mode) == 0 and self._pace_ground[i_pace])
+        clear = self._pace_ground[self.terrain.sample_at(float(qpos[self._qpos_x]))]
+        self._keep_pace(float(d.qvel[self._dof_x]), level=max(tg.mode) == 0 and clear)
         self._x_ref = tg.pelvis[0]
         modes, phases = tg.mode, tg.phase
         stance_modes = [mode for mode, st in zip(modes, tg.stance) if st]

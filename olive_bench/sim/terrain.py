@@ -188,9 +188,13 @@ class Terrain:
             return float(max(row[i0:i1]))
         return float(max(row[i % n] for i in range(i0, i1)))
 
+    def sample_at(self, x: float) -> int:
+        """Index of the lap sample under forward position ``x`` (m), periodic (the scalar ``index``)."""
+        return int((x % self.lap_m) / RESOLUTION_M) % len(self._span_index_list)
+
     def span_index_at(self, x: float) -> int:
         """Index into ``spans`` of the segment under ``x`` (m)."""
-        return self._span_index_list[int((x % self.lap_m) / RESOLUTION_M) % len(self._span_index_list)]
+        return self._span_index_list[self.sample_at(x)]
 
     def span_at(self, x: float) -> SegmentSpan:
         """The segment under forward position ``x`` (m)."""
