@@ -61,7 +61,7 @@ def test_effort_kernel_matches_the_reference() -> None:
         tau_servo = buf[:, 2:8].reshape(10, 2, 3)
         omega = buf[:, 11:17].reshape(10, 2, 3) / 10
         tau = tau_servo + _torques(rng)
-        fast = models[0].step(tau, tau_servo, omega, 0.01)
+        fast = models[0]._joint_terms(tau, tau_servo, omega, 0.01)
         slow = models[1]._step_reference(tau, tau_servo, omega, 0.01)
         _close(fast[0], slow[0])
         _close(fast[1], slow[1])

@@ -248,7 +248,7 @@ def test_p1_climbs_the_course_stairs_under_adversarial_torque() -> None:
 
 
 def test_a_foot_going_down_stairs_lands_on_its_own_tread(monkeypatch) -> None:
-    """Going down, the swing foot is carried over its tread before it is lowered (``DESCENT_LOWER_FROM``)
+    """Going down, the swing foot is carried forward and down onto its tread (``DESCENT_CARRY_UNTIL``)
     and re-anchored where it lands (``LATE_LANDING_UNTIL``). Before, P1's foot was re-anchored at the
     planned strike while still in the air, about 10 cm behind its foothold, and 24 of 27 descending
     footfalls a minute were re-planned one tread up (+0.16 m), with hip torques of up to 760 Nm

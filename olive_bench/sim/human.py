@@ -39,6 +39,7 @@ from olive_bench.specs import SEGMENT_KINDS, UserSpec
 _SLOPE, _STAIRS, _COBBLES = (SEGMENT_KINDS.index(k) for k in ("slope", "stairs", "cobbles"))
 _STAIR_MODES = (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("stairs_down"))
 _SLOPE_UP = GAIT_MODES.index("slope_up")
+_STAIRS_DOWN = GAIT_MODES.index("stairs_down")
 _RE_ANCHOR_AT_STRIKE_MODES = (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("slope_down"))
 """Gait modes whose footfalls are re-anchored at the planned strike even with the foot in the air
 (``LATE_LANDING_UNTIL``)."""
@@ -52,13 +53,24 @@ LOWERING_START = 0.7
 """Swing phase from which the body is lowered towards a lower landing (stairs and slopes down)."""
 DESCENT_AIM_SHORT_M = 0.0
 """Going down stairs the swing foot aims this far behind its foothold: the leg's momentum carries it on."""
-DESCENT_LOWER_FROM = 0.45
-"""Going down stairs the swing foot is carried over its tread by this fraction of the swing (from
-pre-swing to the planned strike), and lowered onto it after. When it was carried until 0.7 and lowered
-from 0.45, the foot, lagging its path, came down on the nosing of the tread above: with the re-anchoring
-at the foot's landing (``LATE_LANDING_UNTIL``) 8-26 of 27-29 such footfalls a minute were still re-planned
-one tread up for P2, P4, P5, P6 and HeavyTall; with this carry none are, for every user but Older (24 of
-27 either way: its foot is still 0.19 m above its tread at the planned strike)."""
+DESCENT_CARRY_UNTIL = 0.7
+"""Going down stairs the swing foot is carried forward over its tread until this fraction of the swing (from
+pre-swing to the planned strike) and lowered from the start of the swing (``DESCENT_LOWER_FROM``), along
+a line from its tread to the next plus the mode's clearance at mid-swing, never closer to the stairs below
+it than that clearance. People's swing hip flexes to 35-40 deg going down (DOMAIN.md section 1). Until
+2026-12-24 the foot was lifted above the tread it left and carried there until 0.45, then lowered: with
+the foot far ahead of the hip and high, the swing hip flexed to 82 deg (P1), a hip flexor burst of up to
++1.7 Nm/kg at toe-off lifted the thigh, and a down flight cost more than an up flight (P1 7.6 against 4.7
+W/kg gross, Older 13-14 against 5.3; people spend about a third as much going down as going up). With this
+path P1's swing hip peaks at 48 deg in a down flight, which costs 5.8 W/kg (Older 5.5). Carried until 0.8
+instead, the foot lagged its path and P1's down flights cost 10 W/kg; with the old lift and carry until
+0.45 but lowered from 0.15 of the swing the hip still peaked at 71 deg (7.0 W/kg)."""
+DESCENT_LOWER_FROM = 0.0
+"""Fraction of the swing from which the descending swing foot's path heads down (see ``DESCENT_CARRY_UNTIL``).
+Before 2026-12-24 it was 0.45, with the foot first lifted above its tread and carried over it; with that
+carry ending at 0.7 and the lowering from 0.45 the foot, lagging its path, came down on the nosing of the
+tread above: with the re-anchoring at the foot's landing (``LATE_LANDING_UNTIL``) 8-26 of 27-29 such
+footfalls a minute were still re-planned one tread up for P2, P4, P5, P6 and HeavyTall."""
 FOOTHOLD_MARGIN_M = 0.01
 """Clear flat surface a foothold needs beyond the foot's contact spheres, front and back (m)."""
 RESET_LEAD_S = 0.1
@@ -108,6 +120,12 @@ to 13-57 a minute (1-15 at 0.3). A modelling choice, not a measured human value.
 MAX_REANCHOR_M = 0.15
 """Largest correction of a footfall to where the foot really landed (m)."""
 REANCHOR_THRESHOLD_M = 0.01
+REANCHOR_MAX_RISE_M = 0.05
+"""A descending footfall re-anchored where its foot landed may not rise by more than this above its plan
+(m): the foot is loaded on its tread, and a pose one tread up only means that its heel's footprint
+(``_foot_pose_on_ground``) reaches the riser behind it. Such a footfall moves forward, in
+``REANCHOR_STEP_M`` steps towards its planned x, to the first pose on its own tread."""
+REANCHOR_STEP_M = 0.01
 REANCHOR_BLEND_S = 0.3
 """Time constant over which the pelvis reference blends onto a re-anchored plan (s)."""
 EARLY_STRIKE_FROM = 0.8
@@ -744,29 +762,31 @@ class GaitPlanner:
         """Ankle (x, z) and foot pitch of a foot stepping from one tread to another.
 
         A Cartesian path from the pre-swing pose to the next tread: up before forward when climbing,
-        forward before down when descending, lifted further wherever a sole point would come closer to
-        the stairs than the mode's clearance.
+        forward and down at once when descending (``DESCENT_CARRY_UNTIL``), lifted further wherever a sole
+        point would come closer to the stairs than the mode's clearance (1 cm when climbing).
         """
         p0 = self._preswing_start
         x0, z0, pitch0, _ = self._stance_foot(f, p0, side)
         x1, z1, pitch1, _ = self._stance_foot(nxt, 0.0, side)  # the forefoot-strike pose
         s = (phase - p0) / (1.0 - p0)
         clearance = SWING_CLEARANCE_M[nxt.mode]
-        top = max(z0, z1) + clearance
         if z1 >= z0:  # climbing: lift, carry, place
+            top = z1 + clearance
             sx = smooth5((s - 0.2) / 0.65)
             z = z0 + (top - z0) * smooth5(s / 0.55) if s < 0.7 else top + (z1 - top) * smooth5((s - 0.7) / 0.28)
-        else:  # descending: carry over the edge, then lower, aiming short of the tread's centre
+            margin = 0.01
+        else:  # descending: forward and down at once, aiming short of the tread's centre
             x1 -= DESCENT_AIM_SHORT_M
+            sx = smooth5(s / DESCENT_CARRY_UNTIL)
             lower = DESCENT_LOWER_FROM
-            sx = smooth5(s / lower)
-            z = z0 + (top - z0) * smooth5(s / 0.3) if s < lower else top + (z1 - top) * smooth5((s - lower) / (0.98 - lower))
+            z = z0 + (z1 - z0) * smooth5((s - lower) / (0.98 - lower)) + clearance * math.sin(math.pi * min(s, 1.0))
+            margin = clearance
         x = x0 + (x1 - x0) * sx
         p = pitch0 + (pitch1 - pitch0) * smooth5(s / 0.5)
         if s < 0.9:
             for pt in (self.heel, self.ball):
                 px, pz = rot(pt, p)
-                floor = self.terrain.max_height(x + px - 0.02, x + px + 0.02, side) + (0.01 if s > 0.1 else -0.02)
+                floor = self.terrain.max_height(x + px - 0.02, x + px + 0.02, side) + (margin if s > 0.1 else -0.02)
                 if z + pz < floor:
                     z = floor - pz
         return x, z, p
@@ -841,10 +861,15 @@ class GaitPlanner:
         f = self.footfalls[i]
         planned_x, _, _, _ = self._stance_foot(f, phase, f.side)
         shift = min(max(actual_ankle_x - planned_x, -MAX_REANCHOR_M), MAX_REANCHOR_M)
+        z, pitch = self._foot_pose_on_ground(f.x + shift, f.side)
+        if f.mode == _STAIRS_DOWN:
+            while shift < 0.0 and z > f.z + REANCHOR_MAX_RISE_M:
+                shift = min(shift + REANCHOR_STEP_M, 0.0)
+                z, pitch = self._foot_pose_on_ground(f.x + shift, f.side)
         if abs(shift) < REANCHOR_THRESHOLD_M:
             return
         f.x += shift
-        f.z, f.pitch = self._foot_pose_on_ground(f.x, f.side)
+        f.z, f.pitch = z, pitch
         del self.footfalls[i + 1:]
         self._ensure(f.t)
 

@@ -3,12 +3,18 @@
 The user has no muscles in the physics, only joint torques, so effort is computed at the joint
 level with the terms of muscle-energetics models (Bhargava 2004, DOMAIN.md section 5):
 
-    P_met = basal + sum_j m_j (h_act + h_maint) a_j + P+_j / eta+ + |P-_j| / eta-
+    P_met = basal + s (sum_j m_j (h_act + h_maint) a_j + P+_j / eta+_j + |P-_j| / eta-) + (1 - s) N+ / 0.25
 
 where a_j is the activation that joint j's muscles need for the user's own torque (net torque plus
 co-contraction from reflexive feedback) relative to their capacity, m_j the muscle mass crossing the
 joint, P+ and P- the positive and negative mechanical power of the user's own torque, eta+ = 0.25
-and eta- = 1.2 (Margaria's efficiencies). Assistance changes the user's own torque, hence every term.
+(muscle; higher at knee and ankle, whose tendons recoil) and eta- = 1.2 (Margaria's efficiencies),
+and s the calibration ``METABOLIC_SCALE``. N+ is the positive part of the net mechanical power of all
+the user's joint torques, low-passed over ``NET_WORK_FILTER_S``: the energy the muscles put into the
+body and do not take back, which tendons cannot return. Lifting the body (stairs and slopes up) and
+making up what each step's collision loses on level ground (Donelan 2002) are such work, and muscle does
+it at 0.25 (``NET_WORK_EFFICIENCY``), not at the joint terms' scaled efficiency. Assistance changes the
+user's own torque, hence every term.
 Fatigue lowers capacity, so the same torque needs more activation, more EMG and more energy. The
 hip's capacity depends on the torque's direction: its flexors are about half as strong as its extensors
 (``HIP_FLEXION_NM_PER_KG``), so which phases assistance unloads changes what it saves.
@@ -49,18 +55,27 @@ FATIGUE_CAPACITY_SHARE = 0.5
 """Share of fatigue that lowers torque capacity (the rest shows only in EMG amplitude)."""
 FATIGUE_RECOVERY_PER_S = 1.0 / 1800.0
 """Relative recovery rate of fatigue (1/s)."""
-METABOLIC_SCALE = 0.29
-"""Calibration of the muscle terms: the joint-level model above, driven by the simulated user's
-tracking torques, overstates muscle work about four-fold (reflexive corrections do positive and
-negative work that real muscles partly store elastically). The scale brings unassisted level
-walking of the reference user P1 at 1.25 m/s to about 3.5 W/kg gross (DOMAIN.md section 5;
-measured 3.2-4.0 W/kg in the literature). It scales every muscle term alike, so relative changes of
-net effort are those of the model. Measured by benchmarks/validate_sim.py (section 3's zero run). It
-was 0.2 until the landing blend (``human.LANDING_BLEND_S``) removed the set-point jumps at landing,
-whose torque spikes the cubic activation cost had counted: P1's walk then measured 3.02 W/kg gross at
-0.2, against 3.39 before. It was 0.25 until the trunk balance ran at every physics step
-(``trunk_balance.py``), which halved the hip torque's chatter: P1's walk then measured 3.17 W/kg gross
-(section 3's zero run, mean of seeds 0-2: 1.966 W/kg net), and 0.29 brings it back to about 3.5."""
+METABOLIC_SCALE = 0.2
+"""Calibration of the joint terms (heat and joint work; not the net-work term, see
+``NET_WORK_EFFICIENCY``): the joint-level model above, driven by the simulated user's tracking torques,
+overstates muscle work about four-fold (reflexive corrections do positive and negative work that real
+muscles partly store elastically). The scale brings unassisted level walking of the reference user P1 at
+1.25 m/s to about 3.5 W/kg gross (DOMAIN.md section 5; measured 3.2-4.0 W/kg in the literature). It
+scales every joint term alike. History: 0.2 until the landing blend (``human.LANDING_BLEND_S``) removed
+the set-point jumps at landing (P1 then 3.02 W/kg gross at 0.2); 0.25 until the trunk balance ran at every
+physics step (``trunk_balance.py``) and halved the hip torque's chatter; 0.29 until 2026-12-24, when the
+net-work term was added: P1's flat walk (zero torque, 60 s after 10 s, session seed [0, 0]) then cost
+4.08 W/kg gross at 0.29 and 3.52 at 0.2, of which the net-work term is 0.86."""
+NET_WORK_EFFICIENCY = 0.25
+"""Efficiency of the net positive work of the user's joints (Margaria's muscle efficiency): charged at
+``(1 - METABOLIC_SCALE) / NET_WORK_EFFICIENCY`` on top of the scaled joint terms, so that in all it costs
+``1 / NET_WORK_EFFICIENCY`` at the hip. Without this term P1 climbed stairs (0.25 m/s of rise, 2.45 W/kg
+of potential energy) at 4.7 W/kg gross, about level walking's cost, and a down flight cost more than an up
+flight; people spend 10-12 W/kg gross climbing at that rate (about 2.5 W/kg of lift at 0.25) and a third
+of it going down (unverified). With it P1 climbs at 10.6 W/kg (``benchmarks/lift_work.py``)."""
+NET_WORK_FILTER_S = 2.0
+"""Time constant (s) of the low-pass filter on the net joint power (about two strides): the within-stride
+swings of the net power, energy the legs store and give back, cancel; the net inflow stays."""
 ACTIVATION_CAP = 1.5
 """Upper bound of a joint's activation (agonist plus co-contraction) relative to its capacity."""
 ACTIVATION_EXPONENT = 3.0
@@ -69,6 +84,7 @@ gait models use exponents of 2 to 3 (unverified)."""
 
 
 _INV_ETA_POSITIVE = 1.0 / ETA_POSITIVE
+_NET_WORK_COST = (1.0 - METABOLIC_SCALE) / NET_WORK_EFFICIENCY
 
 
 class EffortModel:
@@ -98,9 +114,13 @@ class EffortModel:
         The simulator sets it from the user's practised level-walking memory at every reset."""
         self.mean_activation = 0.0
         """Mean activation over joints, sides and physics steps of the last control period."""
+        self.net_power_w = 0.0
+        """Net mechanical power of the user's joint torques (W, all joints and sides), low-passed over
+        ``NET_WORK_FILTER_S``; zero at a reset, so the first seconds of a session cost a little less."""
 
     def reset(self) -> None:
         self.fatigue[:] = 0.0
+        self.net_power_w = 0.0
 
     def step(self, tau: np.ndarray, tau_servo: np.ndarray, omega: np.ndarray, dt: float
              ) -> tuple[float, np.ndarray, np.ndarray]:
@@ -116,6 +136,14 @@ class EffortModel:
             metabolic rate (W/kg), mean activation (2, 3) of the net torque's agonists, and mean
             co-contraction activation (2, 3).
         """
+        rate, mean_net, mean_cc = self._joint_terms(tau, tau_servo, omega, dt)
+        net_power = float(np.add.reduce(tau * omega, axis=None)) / tau.shape[0]  # W, over joints and sides
+        return rate + self._net_work_rate(net_power, dt), mean_net, mean_cc
+
+    def _joint_terms(self, tau: np.ndarray, tau_servo: np.ndarray, omega: np.ndarray, dt: float
+                     ) -> tuple[float, np.ndarray, np.ndarray]:
+        """``step`` without the net-work term (basal plus the scaled joint terms), in the compiled kernel
+        where it is built, else in ``_step_reference``; advances fatigue."""
         n = tau.shape[0]
         if kernels is not None:
             mean_net, mean_cc = np.empty((2, 3)), np.empty((2, 3))
@@ -129,9 +157,15 @@ class EffortModel:
             return rate, mean_net, mean_cc
         return self._step_reference(tau, tau_servo, omega, dt)
 
+    def _net_work_rate(self, net_power_w: float, dt: float) -> float:
+        """Advance the low-passed net joint power by one period at ``net_power_w`` (W, the period's mean
+        over joints and sides) and return the metabolic rate of its positive part (W/kg)."""
+        self.net_power_w += (net_power_w - self.net_power_w) * (dt / NET_WORK_FILTER_S)
+        return _NET_WORK_COST * max(self.net_power_w, 0.0) / self.mass_kg
+
     def _step_reference(self, tau: np.ndarray, tau_servo: np.ndarray, omega: np.ndarray, dt: float
                         ) -> tuple[float, np.ndarray, np.ndarray]:
-        """``step`` in NumPy: the reference that the compiled kernel reproduces."""
+        """``step``'s joint terms in NumPy: the reference that the compiled kernel reproduces."""
         n = tau.shape[0]
         add = np.add.reduce  # the reductions of ndarray.sum / .mean without their Python wrappers
         fat0, fat1 = self.fatigue.tolist()
