@@ -196,3 +196,17 @@ def test_periodic_harmonics_keeps_low_harmonics_and_drops_a_spike() -> None:
     assert periodic_harmonics(spiky, 0) == pytest.approx(np.full(50, spiky.mean()))
     with pytest.raises(ValueError, match=r"harmonics must be in \[0, 25\]"):
         periodic_harmonics(smooth, 26)
+
+
+@pytest.mark.parametrize("hip_max, hip_range, vibration, mode", [
+    (49.9, 40.3, 44.7, "climb"),  # stairs down on 9d11c22 (measure_modes.py means): v1 read it as walk
+    (72.5, 62.2, 21.6, "climb"),  # stairs up
+    (35.8, 31.0, 45.8, "slope"),  # slope down: flexed throughout, but the swing stays below 43 deg
+    (57.4, 60.7, 25.3, "slope"),  # slope up: the hip extends past 5 deg
+    (42.9, 50.0, 35.5, "walk"),
+    (44.6, 53.1, 82.4, "uneven"),
+])
+def test_rule_based_classifies_each_terrains_mean_stride(hip_max, hip_range, vibration, mode) -> None:
+    """The per-terrain mean strides of ``benchmarks/measure_modes.py`` (P1 and P4, zero torque) fall on
+    their own side of every threshold, the stair descent by ``climb_down_hip_max_deg`` (version 2)."""
+    assert RuleBased().classify(hip_max, hip_range, vibration) == mode

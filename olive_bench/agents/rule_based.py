@@ -6,8 +6,9 @@ agent classifies the stride just finished from the observation alone:
 
 1. **climb** if the mean over both legs of the stride's peak hip flexion exceeds
    ``climb_hip_max_deg`` (stair ascent lifts the thigh far more than level walking), or if it exceeds
-   ``slope_hip_max_deg`` while the stride's smallest hip angle stays above ``climb_hip_min_deg``
-   (on stairs, both ways, the hip never extends; uphill ramps reach about 0 deg, level ground -7 deg);
+   ``climb_down_hip_max_deg`` while the stride's smallest hip angle stays above ``climb_hip_min_deg``
+   (on stairs, both ways, the hip never extends; uphill ramps reach about 0 deg, level ground -7 deg;
+   downhill ramps stay flexed too but flex less in swing);
 2. else **slope** if that peak exceeds ``slope_hip_max_deg`` (uphill ramps need more flexion than
    level ground) or the stride's hip range is below ``slope_hip_range_deg`` (downhill ramps shorten
    the hip excursion);
@@ -18,12 +19,14 @@ agent classifies the stride just finished from the observation alone:
 Hysteresis: a new mode must be the classification of ``confirm_strides`` consecutive strides before
 the agent switches to it. The thresholds sit between the per-terrain means of these features measured
 on zero-torque walking of P1 and P4 with the ground truth ``info["intent"]``
-(``python benchmarks/measure_modes.py`` prints the features per terrain and the detection accuracy):
-peak hip flexion flat 41 +/- 4 deg, cobbles 45 +/- 1.5, slope up 56.5 +/- 1.2, slope down 34,
-stairs up 77 +/- 5, stairs down 69 +/- 7; smallest hip angle per stride (median, 5-95 %) flat -7 (-8 to 2)
-deg, slope up -0.5 (-2.3 to 1.9), slope down 9 (2 to 10), stairs up 13 (10 to 14), stairs down 9 (2 to 14);
-hip range flat 48 +/- 6 deg, slope down 24; strut vibration flat 47 +/- 10 N, cobbles 92 +/- 14, other
-terrains 20-55.
+(``python benchmarks/measure_modes.py`` prints the features per terrain and the detection accuracy;
+on 9d11c22): peak hip flexion flat 42.9 +/- 9.3 deg, cobbles 44.6 +/- 1.2, slope up 57.4 +/- 5.0, slope
+down 35.8 +/- 3.8, stairs up 72.5 +/- 13.9, stairs down 49.9 +/- 3.4; smallest hip angle per stride flat
+-7.1 +/- 5.1 deg, slope up -3.3 +/- 1.4, slope down 4.9 +/- 4.0, stairs up 10.3 +/- 7.0, stairs down
+9.6 +/- 3.1; hip range flat 50.0 +/- 7.8 deg, slope down 31.0 +/- 7.5; strut vibration flat 35.5 +/- 10.5
+N, cobbles 82.4 +/- 15.8, other terrains 22-46. Version 2 (2026-12-24) added ``climb_down_hip_max_deg``:
+the second climb rule used ``slope_hip_max_deg`` (51 deg), which a stair descent's stride cleared while
+its swing hip flexed to 65 deg, but not since the simulator's descent came down to people's 35-40 deg.
 
 When the environment is made with ``context="oracle"`` (or an intent-estimator wrapper fills the
 context slice, observation 26-29), a non-zero context one-hot sets the mode directly, without
@@ -70,6 +73,7 @@ DEFAULT_PARAMS: dict[str, float | int] = {
     "uneven_onset": 0.45, "uneven_peak": 0.60, "uneven_end": 0.90, "uneven_torque": 0.4,
     "climb_hip_max_deg": 66.0,
     "climb_hip_min_deg": 5.0,
+    "climb_down_hip_max_deg": 43.0,
     "slope_hip_max_deg": 51.0,
     "slope_hip_range_deg": 36.0,
     "uneven_vibration_n": 70.0,
@@ -78,7 +82,8 @@ DEFAULT_PARAMS: dict[str, float | int] = {
 """Defaults of :class:`RuleBased`: profile times (cycle fractions), torques (signed fractions of the
 limit), detector thresholds (deg, N) and the hysteresis (strides)."""
 THRESHOLD_RANGES: dict[str, tuple[float, float]] = {
-    "climb_hip_max_deg": (0.0, 120.0), "climb_hip_min_deg": (-60.0, 120.0), "slope_hip_max_deg": (0.0, 120.0),
+    "climb_hip_max_deg": (0.0, 120.0), "climb_hip_min_deg": (-60.0, 120.0), "climb_down_hip_max_deg": (0.0, 120.0),
+    "slope_hip_max_deg": (0.0, 120.0),
     "slope_hip_range_deg": (0.0, 120.0), "uneven_vibration_n": (0.0, 2000.0),
 }
 MAX_CONFIRM_STRIDES = 20
@@ -94,7 +99,7 @@ class RuleBased(ParametricAgent):
     """
 
     name = "rule-based"
-    version = "1"
+    version = "2"
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**merge_params(DEFAULT_PARAMS, params))
@@ -135,7 +140,7 @@ class RuleBased(ParametricAgent):
         p = self.params
         hip_min_deg = hip_max_deg - hip_range_deg
         if hip_max_deg > p["climb_hip_max_deg"] or (
-                hip_max_deg > p["slope_hip_max_deg"] and hip_min_deg > p["climb_hip_min_deg"]):
+                hip_max_deg > p["climb_down_hip_max_deg"] and hip_min_deg > p["climb_hip_min_deg"]):
             return "climb"
         if hip_max_deg > p["slope_hip_max_deg"] or hip_range_deg < p["slope_hip_range_deg"]:
             return "slope"
