@@ -2,15 +2,18 @@
 
 The effort model (``olive_bench/sim/physiology.py``) sums, over physics steps, sides and joints, a heat
 term (activation cubed, times muscle mass) and a work term (positive and negative joint power); each
-element's activation depends on that element's torque alone. The cost therefore splits exactly
-into parts. This script walks one user under zero torque (``--settle`` s, then ``--seconds``
+element's activation depends on that element's torque alone. These joint terms therefore split exactly
+into parts. The model's last term, the cost of the low-passed net positive power of all joints together
+(``NET_WORK_EFFICIENCY``), does not split by joint: it is its own part (``net work``). This script walks one user under zero torque (``--settle`` s, then ``--seconds``
 recorded), keeps every control period's inputs to the effort model, and re-evaluates them with the
-model's own ``step``, on a scratch copy at the same fatigue, once per part with every other element's
-torques set to zero:
+model's own joint terms (``EffortModel._joint_terms``), on a scratch copy at the same fatigue, once per
+part with every other element's torques set to zero:
 
 * per joint and torque direction (flexing: torque > 0; extending: torque <= 0), heat and work
   (heat alone comes from the same call with the joint velocities set to zero);
 * the hips by the gait planner's phase of their leg (``BINS`` bins).
+
+* the net-work term, as the simulator computed it.
 
 It prints each part's mean rate (W/kg above basal) and its share of the muscle terms (the rate minus
 ``BASAL_W_PER_KG``). A diagnostic, not a check: it shows which torques an assistance profile can save.
@@ -46,54 +49,63 @@ BINS = 25
 def record_periods(user: str, terrain: str, settle_s: float, seconds: float, seed: int
                    ) -> tuple[EffortModel, list[tuple[np.ndarray, ...]]]:
     """Walk under zero torque; return the user's effort model and, per recorded control period, its
-    inputs ``(tau, tau_servo, omega)`` (n, 2, 3), its fatigue (2,), the legs' planner phase (2,) and
-    the metabolic rate the simulator reported (W/kg)."""
+    inputs ``(tau, tau_servo, omega)`` (n, 2, 3), its fatigue (2,), the legs' planner phase (2,), the
+    metabolic rate the simulator reported (W/kg) and the net-work term's part of it (W/kg)."""
     from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
 
     sim = ExoSimulator(user, terrain)
     sim.reset(np.random.default_rng(seed))
     effort = sim.effort
-    inner = effort.step
+    inner, inner_net = effort.step, effort._net_work_rate
     captured: list[tuple[np.ndarray, ...]] = []
+    net_rates: list[float] = []
 
     def step(tau, tau_servo, omega, dt):
         captured.append((tau.copy(), tau_servo.copy(), omega.copy(), effort.fatigue.copy()))
         return inner(tau, tau_servo, omega, dt)
 
+    def net_work_rate(net_power_w, dt):
+        net_rates.append(inner_net(net_power_w, dt))
+        return net_rates[-1]
+
     effort.step = step  # type: ignore[method-assign]
+    effort._net_work_rate = net_work_rate  # type: ignore[method-assign]
     first = round(settle_s / CONTROL_PERIOD_S)
     periods = []
     for k in range(first + round(seconds / CONTROL_PERIOD_S)):
         captured.clear()
+        net_rates.clear()
         out = sim.step(np.zeros(2))
         if out.fall:
             raise SystemExit(f"{user} fell on {terrain} at {sim.time:.2f} s: no figures")
         if k >= first:
-            periods.append((*captured[0], np.asarray(out.gait_phase, dtype=float), out.metabolic_rate))
-    del effort.step  # back to the class's method (a copy of the model must not call this one's)
+            periods.append((*captured[0], np.asarray(out.gait_phase, dtype=float), out.metabolic_rate, net_rates[0]))
+    del effort.step, effort._net_work_rate  # back to the class's methods (a copy of the model must not call these)
     return effort, periods
 
 
 def part_rate(model: EffortModel, period: tuple[np.ndarray, ...], mask: np.ndarray, heat_only: bool) -> float:
-    """Rate above basal (W/kg) of the elements ``mask`` (2, 3) or (n, 2, 3) of one period, from the
-    model's own ``step`` on a scratch copy at the period's fatigue (the model is left unchanged)."""
+    """Joint-term rate above basal (W/kg) of the elements ``mask`` (2, 3) or (n, 2, 3) of one period, from
+    the model's own joint terms on a scratch copy at the period's fatigue (the model is left unchanged)."""
     tau, tau_servo, omega, fatigue = period[:4]
     scratch = copy.copy(model)
     scratch.fatigue = fatigue.copy()
     scratch.reference_activation = None  # no fatigue accrues on the scratch copy
     m = np.broadcast_to(mask, tau.shape)
     w = np.zeros_like(omega) if heat_only else omega * m
-    rate, _, _ = scratch.step(tau * m, tau_servo * m, w, 0.01)
+    rate, _, _ = scratch._joint_terms(tau * m, tau_servo * m, w, 0.01)
     return rate - BASAL_W_PER_KG
 
 
 def parts(model: EffortModel, periods: list[tuple[np.ndarray, ...]]) -> dict[str, float]:
-    """Mean rate above basal (W/kg) of the whole cost (``total``), of each joint x direction split into
-    heat and work (``hip flexing heat``, ...), and of the hips by planner phase (``hip phase 4 %``, ...)."""
+    """Mean rate above basal (W/kg) of the whole cost (``total``), of the net-work term (``net work``), of
+    each joint x direction split into heat and work (``hip flexing heat``, ...), and of the hips by planner
+    phase (``hip phase 4 %``, ...)."""
     out: dict[str, float] = {}
     count = len(periods)
     full = np.ones((2, 3), dtype=bool)
-    out["total"] = sum(part_rate(model, p, full, False) for p in periods) / count
+    out["net work"] = sum(p[6] for p in periods) / count
+    out["total"] = sum(part_rate(model, p, full, False) for p in periods) / count + out["net work"]
     for j, joint in enumerate(JOINTS):
         for name, sign in (("flexing", 1.0), ("extending", -1.0)):
             heat = work = 0.0
@@ -137,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
                 v = res[f"{joint} {name} {kind}"]
                 cells.append(f"{name} {kind} {v:.3f} W/kg ({100 * v / total:4.1f} %)")
         print(f"  {joint:5s} " + ", ".join(cells))
+    net = res["net work"]
+    print(f"  net work of all joints (low-passed, not split by joint) {net:.3f} W/kg ({100 * net / total:4.1f} %)")
     hip = [(k.split()[-2], v) for k, v in res.items() if k.startswith("hip phase")]
     print("  hips by planner phase (% of the muscle terms): " +
           " ".join(f"{b}%:{100 * v / total:.1f}" for b, v in hip))

@@ -26,9 +26,10 @@ def test_the_whole_is_what_the_simulator_reported(walk):
 
 def test_the_parts_add_up_to_the_whole(walk):
     _, _, res = walk
-    joint_parts = [v for k, v in res.items() if k.endswith((" heat", " work"))]
+    joint_parts = [v for k, v in res.items() if k.endswith((" heat", " work")) and k != "net work"]
     assert len(joint_parts) == 12
-    assert sum(joint_parts) == pytest.approx(res["total"], rel=1e-9)
+    assert sum(joint_parts) + res["net work"] == pytest.approx(res["total"], rel=1e-9)
+    assert 0.0 < res["net work"] < res["total"]  # level walking makes up each step's collision losses
     hip = sum(res[f"hip {d} {k}"] for d in ("flexing", "extending") for k in ("heat", "work"))
     phases = [v for k, v in res.items() if k.startswith("hip phase")]
     assert len(phases) == effort_parts.BINS and sum(phases) == pytest.approx(hip, rel=1e-9)

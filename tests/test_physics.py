@@ -247,12 +247,16 @@ def test_p1_climbs_the_course_stairs_under_adversarial_torque() -> None:
     assert run["x"][-1] > 32.0  # up and down both stair flights (risers from 25.0 m, the last tread ends at 31.5 m)
 
 
-def test_a_foot_going_down_stairs_lands_on_its_own_tread(monkeypatch) -> None:
+@pytest.mark.parametrize("user", ["P1", "P4"])
+def test_a_foot_going_down_stairs_lands_on_its_own_tread(monkeypatch, user: str) -> None:
     """Going down, the swing foot is carried forward and down onto its tread (``DESCENT_CARRY_UNTIL``)
     and re-anchored where it lands (``LATE_LANDING_UNTIL``). Before, P1's foot was re-anchored at the
     planned strike while still in the air, about 10 cm behind its foothold, and 24 of 27 descending
     footfalls a minute were re-planned one tread up (+0.16 m), with hip torques of up to 760 Nm
-    (``benchmarks/torque_spikes.py --users P1 --terrains stairs`` on d64f848)."""
+    (``benchmarks/torque_spikes.py --users P1 --terrains stairs`` on d64f848). P4's longer foot, coming
+    down with the forward-and-down swing, lands with its heel within 2 cm of the riser behind it, where
+    the foot's resting pose is one tread up: 21 of 26 of its descending footfalls a minute were re-planned
+    up before ``REANCHOR_MAX_RISE_M`` kept a landed foot on its own tread."""
     from olive_bench.sim import human
 
     moves: list[tuple[int, float]] = []
@@ -265,11 +269,33 @@ def test_a_foot_going_down_stairs_lands_on_its_own_tread(monkeypatch) -> None:
         moves.append((mode, self.footfalls[i].z - z))
 
     monkeypatch.setattr(human.GaitPlanner, "_reanchor", recording)
-    run = walk("P1", "stairs", 25.0)
+    run = walk(user, "stairs", 25.0)
     down = [dz for mode, dz in moves if mode == human.GAIT_MODES.index("stairs_down")]
     assert len(down) >= 8  # the descent starts after about 10 s
     assert max(down) < 0.05  # never one tread (0.17 m) up
     assert not run["fall"].any()
+
+
+def test_climbing_stairs_costs_more_than_twice_going_down() -> None:
+    """People spend about a third as much energy going down stairs as going up (DOMAIN.md section 5's
+    net-work cost, ``physiology.NET_WORK_EFFICIENCY``), and their swing hip flexes to 35-40 deg going down
+    (DOMAIN.md section 1; ``human.DESCENT_CARRY_UNTIL``). Before 2026-12-24 P1's down flights cost more
+    than its up flights (7.6 against 4.7 W/kg gross) and its swing hip flexed to 82 deg going down. Now
+    (seed 0, 100 s, from 10 s on): up 10.5, down 4.5 W/kg; the hip peaks at 54 deg on the down flights."""
+    sim = ExoSimulator("P1", "stairs")
+    sim.reset(np.random.default_rng(0))
+    rates: dict[str, list[float]] = {}
+    hip_peak: dict[str, float] = {}
+    for k in range(10_000):
+        out = sim.step(np.zeros(2))
+        assert not out.fall
+        if k >= 1000:
+            rates.setdefault(out.terrain, []).append(out.metabolic_rate)
+            hip_peak[out.terrain] = max(hip_peak.get(out.terrain, -np.inf), float(out.joint_angle[:, 0].max()))
+    up, down = np.mean(rates["stairs_up"]), np.mean(rates["stairs_down"])
+    assert 8.0 < up < 13.0  # W/kg gross: climbing 0.25 m/s of rise at 0.25 efficiency plus walking
+    assert up > 2.0 * down
+    assert np.degrees(hip_peak["stairs_down"]) < 60.0
 
 
 @pytest.mark.parametrize("user", ["P1", "P5"])

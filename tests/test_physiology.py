@@ -1,4 +1,5 @@
-"""The effort model's direction-dependent hip capacity (``olive_bench.sim.physiology``)."""
+"""The effort model (``olive_bench.sim.physiology``): the direction-dependent hip capacity, fatigue, and
+the cost of the joints' net positive work."""
 
 from __future__ import annotations
 
@@ -9,6 +10,9 @@ from olive_bench.sim.physiology import (
     HIP_EXTENSION_NM_PER_KG,
     HIP_FLEXION_NM_PER_KG,
     KNEE_ANKLE_CAPACITY_NM_PER_KG,
+    METABOLIC_SCALE,
+    NET_WORK_EFFICIENCY,
+    NET_WORK_FILTER_S,
     EffortModel,
 )
 
@@ -96,3 +100,42 @@ def test_the_fatigue_reference_is_the_users_own_unassisted_level_walking() -> No
     assert np.mean(activation) == pytest.approx(reference, rel=0.10)
     expected = sim.user.physiology.fatigue_rate_per_hour * 20.0 / 3600.0  # 20 s at about the reference
     np.testing.assert_allclose(sim.effort.fatigue, expected, rtol=0.15)
+
+
+def knee_power(power_w: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N, 2, 3) inputs with a 10 Nm knee torque on each side turning at the rate that gives ``power_w`` (W)
+    over both knees."""
+    tau = np.zeros((N, 2, 3))
+    tau[:, :, 1] = 10.0
+    omega = np.zeros_like(tau)
+    omega[:, :, 1] = power_w / 20.0
+    return tau, np.zeros_like(tau), omega
+
+
+def test_net_positive_work_costs_muscle_efficiency_in_all() -> None:
+    """Steady net positive power P at the joints settles, after a few filter time constants, at an extra
+    (1 - METABOLIC_SCALE) P / NET_WORK_EFFICIENCY over the scaled joint terms; net negative power costs
+    nothing extra; a reset clears the filter."""
+    p_w = 140.0  # 2 W/kg of lift for 70 kg
+    model, joint_only = EffortModel(MASS_KG, (1.0, 1.0), 0.0, "male"), EffortModel(MASS_KG, (1.0, 1.0), 0.0, "male")
+    periods = int(6 * NET_WORK_FILTER_S / 0.01)
+    for _ in range(periods):
+        rate, _, _ = model.step(*knee_power(p_w), 0.01)
+        joint, _, _ = joint_only._joint_terms(*knee_power(p_w), 0.01)
+    expected = (1.0 - METABOLIC_SCALE) * p_w / NET_WORK_EFFICIENCY / MASS_KG
+    assert rate - joint == pytest.approx(expected, rel=0.01)  # 1 - exp(-6) of the way there
+    assert model.net_power_w == pytest.approx(p_w, rel=0.01)
+    for _ in range(periods):
+        rate, _, _ = model.step(*knee_power(-p_w), 0.01)
+        joint, _, _ = joint_only._joint_terms(*knee_power(-p_w), 0.01)
+    assert rate == pytest.approx(joint)
+    model.reset()
+    assert model.net_power_w == 0.0
+
+
+def test_the_net_work_filter_lags_by_its_time_constant() -> None:
+    """One time constant after a step of net power the filter holds 1 - 1/e of it (the period is 10 ms)."""
+    model = EffortModel(MASS_KG, (1.0, 1.0), 0.0, "female")
+    for _ in range(int(NET_WORK_FILTER_S / 0.01)):
+        model.step(*knee_power(100.0), 0.01)
+    assert model.net_power_w == pytest.approx(100.0 * (1.0 - np.exp(-1.0)), rel=0.01)

@@ -17,7 +17,7 @@ def test_a_short_stairs_run_gives_its_whole_spans(monkeypatch):
     # in 20 s P1 walks the start's level ground (cut), a flight up, the landing, a flight down, the level
     # ground after it, and the start of the next flight (cut): the four whole spans between
     assert [label for label, _ in spans] == ["stairs_up", "flat", "stairs_down", "flat"]
-    assert all(3.0 < rate < 10.0 for _, rate in spans)  # W/kg gross
+    assert all(3.0 < rate < 13.0 for _, rate in spans)  # W/kg gross (the flight up about 10.5)
     _, (dither, dither_spans, _) = stair_flights.run(("P1", "stairs", "dither", 0))
     assert dither != zero  # the dither does act
     assert [label for label, _ in dither_spans] == ["stairs_up", "flat", "stairs_down", "flat"]
