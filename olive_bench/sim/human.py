@@ -62,9 +62,10 @@ it than that clearance. People's swing hip flexes to 35-40 deg going down (DOMAI
 the foot far ahead of the hip and high, the swing hip flexed to 82 deg (P1), a hip flexor burst of up to
 +1.7 Nm/kg at toe-off lifted the thigh, and a down flight cost more than an up flight (P1 7.6 against 4.7
 W/kg gross, Older 13-14 against 5.3; people spend about a third as much going down as going up). With this
-path P1's swing hip peaks at 48 deg in a down flight, which costs 5.8 W/kg (Older 5.5). Carried until 0.8
-instead, the foot lagged its path and P1's down flights cost 10 W/kg; with the old lift and carry until
-0.45 but lowered from 0.15 of the swing the hip still peaked at 71 deg (7.0 W/kg)."""
+path P1's swing hip peaks at 48-54 deg in a down flight, which cost 5.8 W/kg on the effort model of the time
+(Older 5.5). Carried until 0.8 instead, the foot lagged its path and P1's down flights cost 10 W/kg; carried
+until 0.45 and lowered from 0.15 of the swing, the hip still peaked at 71 deg (7.0 W/kg). With it, a longer
+foot lands close to the riser behind it (``REANCHOR_MAX_RISE_M``)."""
 DESCENT_LOWER_FROM = 0.0
 """Fraction of the swing from which the descending swing foot's path heads down (see ``DESCENT_CARRY_UNTIL``).
 Before 2026-12-24 it was 0.45, with the foot first lifted above its tread and carried over it; with that
