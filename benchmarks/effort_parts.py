@@ -4,15 +4,15 @@ The effort model (``olive_bench/sim/physiology.py``) sums, over physics steps, s
 term (activation cubed, times muscle mass) and a work term (positive and negative joint power); each
 element's activation depends on that element's torque alone. These joint terms therefore split exactly
 into parts. The model's last term, the cost of the low-passed net positive power of all joints together
-(``NET_WORK_EFFICIENCY``), does not split by joint: it is its own part (``net work``). This script walks one user under zero torque (``--settle`` s, then ``--seconds``
-recorded), keeps every control period's inputs to the effort model, and re-evaluates them with the
-model's own joint terms (``EffortModel._joint_terms``), on a scratch copy at the same fatigue, once per
-part with every other element's torques set to zero:
+(``NET_WORK_EFFICIENCY``), does not split by joint: it is its own part (``net work``). This script walks
+one user under zero torque (``--settle`` s, then ``--seconds`` recorded), keeps every control period's
+inputs to the effort model, and re-evaluates them with the model's own joint terms
+(``EffortModel._joint_terms``), on a scratch copy at the same fatigue, once per part with every other
+element's torques set to zero:
 
 * per joint and torque direction (flexing: torque > 0; extending: torque <= 0), heat and work
   (heat alone comes from the same call with the joint velocities set to zero);
-* the hips by the gait planner's phase of their leg (``BINS`` bins).
-
+* the hips by the gait planner's phase of their leg (``BINS`` bins);
 * the net-work term, as the simulator computed it.
 
 It prints each part's mean rate (W/kg above basal) and its share of the muscle terms (the rate minus
@@ -79,8 +79,9 @@ def record_periods(user: str, terrain: str, settle_s: float, seconds: float, see
         if out.fall:
             raise SystemExit(f"{user} fell on {terrain} at {sim.time:.2f} s: no figures")
         if k >= first:
-            periods.append((*captured[0], np.asarray(out.gait_phase, dtype=float), out.metabolic_rate, net_rates[0]))
-    del effort.step, effort._net_work_rate  # back to the class's methods (a copy of the model must not call these)
+            phase = np.asarray(out.gait_phase, dtype=float)
+            periods.append((*captured[0], phase, out.metabolic_rate, net_rates[0]))
+    del effort.step, effort._net_work_rate  # back to the class's methods (a copy must not call these)
     return effort, periods
 
 

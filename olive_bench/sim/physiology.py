@@ -72,7 +72,8 @@ NET_WORK_EFFICIENCY = 0.25
 ``1 / NET_WORK_EFFICIENCY`` at the hip. Without this term P1 climbed stairs (0.25 m/s of rise, 2.45 W/kg
 of potential energy) at 4.7 W/kg gross, about level walking's cost, and a down flight cost more than an up
 flight; people spend 10-12 W/kg gross climbing at that rate (about 2.5 W/kg of lift at 0.25) and a third
-of it going down (unverified). With it P1 climbs at 10.6 W/kg (``benchmarks/lift_work.py``)."""
+of it going down (unverified). With it P1's up flights cost 10.5 W/kg and its down flights 4.5
+(``tests/test_physics.py::test_climbing_stairs_costs_more_than_twice_going_down``)."""
 NET_WORK_FILTER_S = 2.0
 """Time constant (s) of the low-pass filter on the net joint power (about two strides): the within-stride
 swings of the net power, energy the legs store and give back, cancel; the net inflow stays."""
