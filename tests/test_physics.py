@@ -26,7 +26,8 @@ def walk(user: str, terrain: str, seconds: float, policy=None, seed: int = 0) ->
     """Roll the simulator; ``policy(out) -> command`` (fraction of the limit), zero torque by default."""
     sim = ExoSimulator(user, terrain)
     out = sim.reset(np.random.default_rng(seed))
-    rows: dict[str, list] = {k: [] for k in ("met", "hip_tau", "hip_q", "phase", "guide", "emg", "fall", "x", "exo")}
+    rows: dict[str, list] = {k: [] for k in ("met", "hip_tau", "hip_q", "phase", "guide", "emg", "fall", "x", "exo",
+                                              "terrain")}
     for _ in range(int(seconds / 0.01)):
         out = sim.step(np.zeros(2) if policy is None else policy(out))
         rows["met"].append(out.metabolic_rate)
@@ -38,6 +39,7 @@ def walk(user: str, terrain: str, seconds: float, policy=None, seed: int = 0) ->
         rows["fall"].append(out.fall)
         rows["x"].append(out.com[0])
         rows["exo"].append(out.exo_torque)
+        rows["terrain"].append(out.terrain)
     res = {k: np.asarray(v) for k, v in rows.items()}
     res["mass"] = np.array(sim.user.mass_kg)
     return res
@@ -282,20 +284,15 @@ def test_climbing_stairs_costs_more_than_twice_going_down() -> None:
     (DOMAIN.md section 1; ``human.DESCENT_CARRY_UNTIL``). Before 2026-12-24 P1's down flights cost more
     than its up flights (7.6 against 4.7 W/kg gross) and its swing hip flexed to 82 deg going down. Now
     (seed 0, 100 s, from 10 s on): up 10.5, down 4.5 W/kg; the hip peaks at 54 deg on the down flights."""
-    sim = ExoSimulator("P1", "stairs")
-    sim.reset(np.random.default_rng(0))
-    rates: dict[str, list[float]] = {}
-    hip_peak: dict[str, float] = {}
-    for k in range(10_000):
-        out = sim.step(np.zeros(2))
-        assert not out.fall
-        if k >= 1000:
-            rates.setdefault(out.terrain, []).append(out.metabolic_rate)
-            hip_peak[out.terrain] = max(hip_peak.get(out.terrain, -np.inf), float(out.joint_angle[:, 0].max()))
-    up, down = np.mean(rates["stairs_up"]), np.mean(rates["stairs_down"])
+    run = walk("P1", "stairs", 100.0)
+    assert not run["fall"].any()
+    later = slice(1000, None)
+    met, hip, terrain = run["met"][later], run["hip_q"][later], run["terrain"][later]
+    up, down = met[terrain == "stairs_up"].mean(), met[terrain == "stairs_down"].mean()
+    hip_peak_down = hip[terrain == "stairs_down"].max()
     assert 8.0 < up < 13.0  # W/kg gross: climbing 0.25 m/s of rise at 0.25 efficiency plus walking
     assert up > 2.0 * down
-    assert np.degrees(hip_peak["stairs_down"]) < 60.0
+    assert np.degrees(hip_peak_down) < 60.0
 
 
 @pytest.mark.parametrize("user", ["P1", "P5"])
