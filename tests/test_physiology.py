@@ -133,6 +133,46 @@ def test_net_positive_work_costs_muscle_efficiency_in_all() -> None:
     assert model.net_power_w == 0.0
 
 
+def test_only_net_power_above_the_level_walking_reference_costs_extra() -> None:
+    """With ``reference_net_power_w`` set, steady net power P costs (1 - METABOLIC_SCALE) (P - reference) /
+    NET_WORK_EFFICIENCY over the joint terms, and nothing extra at or below the reference."""
+    p_w, reference_w = 140.0, 35.0
+    model = EffortModel(MASS_KG, (1.0, 1.0), 0.0, "male")
+    model.reference_net_power_w = reference_w
+    for power, extra_w in ((p_w, p_w - reference_w), (reference_w, 0.0), (0.5 * reference_w, 0.0)):
+        model.reset()
+        for _ in range(int(8 * NET_WORK_FILTER_S / 0.01)):
+            rate, _, _ = model.step(*knee_power(power), 0.01)
+        joint, _, _ = EffortModel(MASS_KG, (1.0, 1.0), 0.0, "male")._joint_terms(*knee_power(power), 0.01)
+        expected = (1.0 - METABOLIC_SCALE) * extra_w / NET_WORK_EFFICIENCY / MASS_KG
+        assert rate - joint == pytest.approx(expected, rel=0.01, abs=1e-3)
+
+
+def test_the_net_work_reference_is_the_users_own_unassisted_level_walking() -> None:
+    """After a reset the reference is the mean low-passed net joint power of the user's practised walk on
+    flat ground, on every terrain (positive: the simulated body dissipates energy that the joints make up);
+    a fresh zero-torque walk on flat ground puts in about that much, so the net-work term costs little
+    there (P1: reference 15.2 W, 0.22 W/kg)."""
+    from olive_bench.sim.simulator import ExoSimulator
+
+    sim = ExoSimulator("P1", "flat")
+    sim.reset(np.random.default_rng(0))
+    reference = sim.effort.reference_net_power_w
+    assert 0.05 * sim.effort.mass_kg < reference < 0.6 * sim.effort.mass_kg
+    stairs = ExoSimulator("P1", "stairs")
+    stairs.reset(np.random.default_rng(0))
+    assert stairs.effort.reference_net_power_w == reference
+    net_power, net_rate = [], []
+    for k in range(3000):
+        sim.step(np.zeros(2))
+        if k >= 500:
+            net_power.append(sim.effort.net_power_w)
+            net_rate.append((1.0 - METABOLIC_SCALE) / NET_WORK_EFFICIENCY
+                            * max(sim.effort.net_power_w - reference, 0.0) / sim.effort.mass_kg)
+    assert np.mean(net_power) == pytest.approx(reference, rel=0.25)
+    assert np.mean(net_rate) < 0.25  # W/kg; the whole net power would cost 0.7
+
+
 def test_the_net_work_filter_lags_by_its_time_constant() -> None:
     """One time constant after a step of net power the filter holds 1 - 1/e of it (the period is 10 ms)."""
     model = EffortModel(MASS_KG, (1.0, 1.0), 0.0, "female")

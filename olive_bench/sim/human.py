@@ -125,7 +125,11 @@ REANCHOR_MAX_RISE_M = 0.05
 """A descending footfall re-anchored where its foot landed may not rise by more than this above its plan
 (m): the foot is loaded on its tread, and a pose one tread up only means that its heel's footprint
 (``_foot_pose_on_ground``) reaches the riser behind it. Such a footfall moves forward, in
-``REANCHOR_STEP_M`` steps towards its planned x, to the first pose on its own tread."""
+``REANCHOR_STEP_M`` steps towards its planned x, to the first pose on its own tread. The rule holds only
+while the ankle itself is over its own tread (the surface under it no more than this above the surface
+under the planned ankle): a foot that really landed on the tread above stays there. Applied to every
+descending footfall, the rule kept P2's feet, which landed 0.39 m behind their plan on the course, planned
+on the tread below, and its hip torque spiked (p99 453 Nm, 96 steps above 4 Nm/kg in a minute)."""
 REANCHOR_STEP_M = 0.01
 REANCHOR_BLEND_S = 0.3
 """Time constant over which the pelvis reference blends onto a re-anchored plan (s)."""
@@ -863,7 +867,9 @@ class GaitPlanner:
         planned_x, _, _, _ = self._stance_foot(f, phase, f.side)
         shift = min(max(actual_ankle_x - planned_x, -MAX_REANCHOR_M), MAX_REANCHOR_M)
         z, pitch = self._foot_pose_on_ground(f.x + shift, f.side)
-        if f.mode == _STAIRS_DOWN:
+        on_own_tread = (self.terrain.height(actual_ankle_x, f.side)
+                        <= self.terrain.height(planned_x, f.side) + REANCHOR_MAX_RISE_M)
+        if f.mode == _STAIRS_DOWN and on_own_tread:
             while shift < 0.0 and z > f.z + REANCHOR_MAX_RISE_M:
                 shift = min(shift + REANCHOR_STEP_M, 0.0)
                 z, pitch = self._foot_pose_on_ground(f.x + shift, f.side)
@@ -1122,6 +1128,9 @@ class MotorMemory:
         self.reference_activation = math.nan
         """Mean muscle activation (over joints, sides and time) in the settled last part of that practice
         walk, ``EffortModel.mean_activation``; on level ground it is the user's fatigue reference."""
+        self.reference_net_power_w = math.nan
+        """Mean low-passed net power of the user's joints (W, ``EffortModel.net_power_w``) over the same part
+        of that walk; on level ground it is the net-work term's reference."""
 
     def copy_from(self, other: MotorMemory) -> None:
         self.base[:] = other.base

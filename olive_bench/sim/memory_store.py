@@ -26,8 +26,9 @@ _SOURCES = ("human.py", "simulator.py", "model.py", "terrain.py", "physiology.py
             "trunk_balance.py", "_kernels.c")
 FIELDS = ("base", "push", "lift")
 """The memory's arrays."""
-SCALARS = ("warmup_falls", "reference_activation", "pace_step", "pace_push")
-"""Its scalars: falls while practising, the practice walk's mean muscle activation, and the pace
+SCALARS = ("warmup_falls", "reference_activation", "reference_net_power_w", "pace_step", "pace_push")
+"""Its scalars: falls while practising, the practice walk's mean muscle activation and mean net joint
+power (W), and the pace
 regulator's step-length multiple and push (N) at the end of it."""
 
 

@@ -10,11 +10,11 @@ co-contraction from reflexive feedback) relative to their capacity, m_j the musc
 joint, P+ and P- the positive and negative mechanical power of the user's own torque, eta+ = 0.25
 (muscle; higher at knee and ankle, whose tendons recoil) and eta- = 1.2 (Margaria's efficiencies),
 and s the calibration ``METABOLIC_SCALE``. N+ is the positive part of the net mechanical power of all
-the user's joint torques, low-passed over ``NET_WORK_FILTER_S``: the energy the muscles put into the
-body and do not take back, which tendons cannot return. Lifting the body (stairs and slopes up) and
-making up what each step's collision loses on level ground (Donelan 2002) are such work, and muscle does
-it at 0.25 (``NET_WORK_EFFICIENCY``), not at the joint terms' scaled efficiency. Assistance changes the
-user's own torque, hence every term.
+the user's joint torques, low-passed over ``NET_WORK_FILTER_S``, above the user's own net power in
+unassisted level walking (``EffortModel.reference_net_power_w``): the energy the muscles put into the
+body and do not take back, which tendons cannot return, beyond what level walking needs. Lifting the
+body (stairs and slopes up) is such work, and muscle does it at 0.25 (``NET_WORK_EFFICIENCY``), not at the
+joint terms' scaled efficiency. Assistance changes the user's own torque, hence every term.
 Fatigue lowers capacity, so the same torque needs more activation, more EMG and more energy. The
 hip's capacity depends on the torque's direction: its flexors are about half as strong as its extensors
 (``HIP_FLEXION_NM_PER_KG``), so which phases assistance unloads changes what it saves.
@@ -55,7 +55,7 @@ FATIGUE_CAPACITY_SHARE = 0.5
 """Share of fatigue that lowers torque capacity (the rest shows only in EMG amplitude)."""
 FATIGUE_RECOVERY_PER_S = 1.0 / 1800.0
 """Relative recovery rate of fatigue (1/s)."""
-METABOLIC_SCALE = 0.2
+METABOLIC_SCALE = 0.29
 """Calibration of the joint terms (heat and joint work; not the net-work term, see
 ``NET_WORK_EFFICIENCY``): the joint-level model above, driven by the simulated user's tracking torques,
 overstates muscle work about four-fold (reflexive corrections do positive and negative work that real
@@ -63,17 +63,28 @@ muscles partly store elastically). The scale brings unassisted level walking of 
 1.25 m/s to about 3.5 W/kg gross (DOMAIN.md section 5; measured 3.2-4.0 W/kg in the literature). It
 scales every joint term alike. History: 0.2 until the landing blend (``human.LANDING_BLEND_S``) removed
 the set-point jumps at landing (P1 then 3.02 W/kg gross at 0.2); 0.25 until the trunk balance ran at every
-physics step (``trunk_balance.py``) and halved the hip torque's chatter; 0.29 until 2026-12-24, when the
-net-work term was added: P1's flat walk (zero torque, 60 s after 10 s, session seed [0, 0]) then cost
-4.08 W/kg gross at 0.29 and 3.52 at 0.2, of which the net-work term is 0.86."""
+physics step (``trunk_balance.py``) and halved the hip torque's chatter; 0.29 until the net-work term was added
+(9d11c22), which then charged all of the net power: P1's flat walk (zero torque, 60 s after 10 s, session
+seed [0, 0]) cost 4.08 W/kg gross at 0.29 and 3.52 at 0.2, of which the net-work term was 0.86; 0.2 until
+the term charged only the net power above level walking's (``EffortModel.reference_net_power_w``)."""
 NET_WORK_EFFICIENCY = 0.25
 """Efficiency of the net positive work of the user's joints (Margaria's muscle efficiency): charged at
 ``(1 - METABOLIC_SCALE) / NET_WORK_EFFICIENCY`` on top of the scaled joint terms, so that in all it costs
 ``1 / NET_WORK_EFFICIENCY`` at the hip. Without this term P1 climbed stairs (0.25 m/s of rise, 2.45 W/kg
 of potential energy) at 4.7 W/kg gross, about level walking's cost, and a down flight cost more than an up
 flight; people spend 10-12 W/kg gross climbing at that rate (about 2.5 W/kg of lift at 0.25) and a third
-of it going down (unverified). With it P1's up flights cost 10.5 W/kg and its down flights 4.5
-(``tests/test_physics.py::test_climbing_stairs_costs_more_than_twice_going_down``)."""
+to a half of that going down (Bassett 1997: 8.6 and 2.9 METs; Teh and Aziz 2002: 9.6 and 4.9 METs). With it P1's
+up flights cost 10.5 W/kg and its down flights 4.5 at 9d11c22, and 10.1 and 5.8 since the term charges only
+the net power above level walking's (below) and ``METABOLIC_SCALE`` is 0.29 again
+(``tests/test_physics.py::test_stairs_up_and_down_cost_what_people_spend``).
+
+Only the net power above the user's own in unassisted level walking is charged
+(``EffortModel.reference_net_power_w``). On level ground the simulated body's net joint work (0.27 W/kg
+for P1) makes up what its contacts and joint damping dissipate, and the exoskeleton's positive work
+replaced it one for one: charged in full, each watt of hip assistance saved 3.9 W of metabolic power
+(F2 on P1: +0.191 W/kg of assistance, net-work term 0.858 to 0.250 W/kg, joint terms 2.660 to 2.519),
+and flat-ground assistance saved 29 % at the validation's gains (section 3), above the 9-26 % that hip
+exoskeletons are reported to save (DOMAIN.md section 2)."""
 NET_WORK_FILTER_S = 2.0
 """Time constant (s) of the low-pass filter on the net joint power (about two strides): the within-stride
 swings of the net power, energy the legs store and give back, cancel; the net inflow stays."""
@@ -118,6 +129,11 @@ class EffortModel:
         self.net_power_w = 0.0
         """Net mechanical power of the user's joint torques (W, all joints and sides), low-passed over
         ``NET_WORK_FILTER_S``; zero at a reset, so the first seconds of a session cost a little less."""
+        self.reference_net_power_w = 0.0
+        """Mean of ``net_power_w`` (W) in this user's own unassisted level walking: the net-work term charges
+        only the low-passed net power above it. Zero (the default, and during the practice walk that
+        measures it): all of it is charged. The simulator sets it from the user's practised level-walking
+        memory at every reset, with ``reference_activation``."""
 
     def reset(self) -> None:
         self.fatigue[:] = 0.0
@@ -160,9 +176,10 @@ class EffortModel:
 
     def _net_work_rate(self, net_power_w: float, dt: float) -> float:
         """Advance the low-passed net joint power by one period at ``net_power_w`` (W, the period's mean
-        over joints and sides) and return the metabolic rate of its positive part (W/kg)."""
+        over joints and sides) and return the metabolic rate (W/kg) of its part above
+        ``reference_net_power_w``."""
         self.net_power_w += (net_power_w - self.net_power_w) * (dt / NET_WORK_FILTER_S)
-        return _NET_WORK_COST * max(self.net_power_w, 0.0) / self.mass_kg
+        return _NET_WORK_COST * max(self.net_power_w - self.reference_net_power_w, 0.0) / self.mass_kg
 
     def _step_reference(self, tau: np.ndarray, tau_servo: np.ndarray, omega: np.ndarray, dt: float
                         ) -> tuple[float, np.ndarray, np.ndarray]:

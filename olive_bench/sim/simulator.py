@@ -122,7 +122,8 @@ PRACTICE_MAX_ERROR_RAD = np.radians(8.0)
 """No practice while a joint is this far off its set-point: a stumble is not practice."""
 FATIGUE_REFERENCE_TERRAIN = "flat"
 """Fatigue accrues at each user's ``fatigue_rate_per_hour`` when their muscles work as hard as in their own
-unassisted walking on this terrain (the mean activation of its practice walk), on every terrain."""
+unassisted walking on this terrain (the mean activation of its practice walk), on every terrain; and the
+net-work term charges the net joint power above its practice walk's (``EffortModel.reference_net_power_w``)."""
 
 
 @dataclasses.dataclass
@@ -341,6 +342,7 @@ class ExoSimulator:
         self.memory.copy_from(_warm_memory(self.user, self.device, self.terrain_spec))
         level = _warm_memory(self.user, self.device, load_terrain(FATIGUE_REFERENCE_TERRAIN))
         self.effort.reference_activation = level.reference_activation
+        self.effort.reference_net_power_w = level.reference_net_power_w
         self._begin(rng.spawn(1)[0])
         return self.step(np.zeros(2))
 
@@ -596,6 +598,7 @@ def _warm_memory(user: UserSpec, device: DeviceSpec, terrain_spec: TerrainSpec) 
     mem.base[:], mem.push[:], mem.lift[:] = stored["base"], stored["push"], stored["lift"]
     mem.warmup_falls = int(stored["warmup_falls"])
     mem.reference_activation = float(stored["reference_activation"])
+    mem.reference_net_power_w = float(stored["reference_net_power_w"])
     mem.pace_step, mem.pace_push = float(stored["pace_step"]), float(stored["pace_push"])
     return mem
 
@@ -621,6 +624,7 @@ def practise_memory(user: UserSpec, device: DeviceSpec, terrain_spec: TerrainSpe
     zero = np.zeros(2)
     falls = 0
     settled_activation = []  # mean activation per control step of the settled part, falls excluded
+    settled_net_power = []  # and the low-passed net joint power (W)
     for k in range(steps):
         sim.practice_rate = BASE_LEARNING_RATE * min(1.0, (steps - k) / max(steps - settle_from, 1))
         if sim.step(zero).fall:
@@ -628,6 +632,8 @@ def practise_memory(user: UserSpec, device: DeviceSpec, terrain_spec: TerrainSpe
             sim._begin()
         elif k >= settle_from:
             settled_activation.append(sim.effort.mean_activation)
+            settled_net_power.append(sim.effort.net_power_w)
     sim.memory.warmup_falls = falls
     sim.memory.reference_activation = float(np.mean(settled_activation)) if settled_activation else math.nan
+    sim.memory.reference_net_power_w = float(np.mean(settled_net_power)) if settled_net_power else math.nan
     return sim.memory
