@@ -125,11 +125,15 @@ REANCHOR_MAX_RISE_M = 0.05
 """A descending footfall re-anchored where its foot landed may not rise by more than this above its plan
 (m): the foot is loaded on its tread, and a pose one tread up only means that its heel's footprint
 (``_foot_pose_on_ground``) reaches the riser behind it. Such a footfall moves forward, in
-``REANCHOR_STEP_M`` steps towards its planned x, to the first pose on its own tread. The rule holds only
-while the ankle itself is over its own tread (the surface under it no more than this above the surface
-under the planned ankle): a foot that really landed on the tread above stays there. Applied to every
-descending footfall, the rule kept P2's feet, which landed 0.39 m behind their plan on the course, planned
-on the tread below, and its hip torque spiked (p99 453 Nm, 96 steps above 4 Nm/kg in a minute)."""
+``REANCHOR_STEP_M`` steps towards its planned x, to the first pose on its own tread. A false positive:
+once a minute P2's foot really lands on the tread above on the course, 0.39 m behind its foothold, and the
+rule keeps its plan on the tread below (p99 hip torque 453 Nm, 96 steps above 4 Nm/kg in 60 s,
+``benchmarks/torque_spikes.py``). Holding the rule only while the ankle is over its own tread (the surface
+under the ankle at most this above the surface under the planned ankle; 3ea6330, reverted) mended P2 on the
+course (p99 286 Nm, 30 spikes) but let P3's and Hemiparetic's descending feet, which land 7-11 cm behind
+their footholds, re-plan up a tread 7 and 4 times a minute: their guide RMS rose from 14.5 to 24.2 and 6.3 to
+18.2 % BW on stairs. Which tread a straddling foot stands on is better read from its height than from its
+ankle's x (not tried)."""
 REANCHOR_STEP_M = 0.01
 REANCHOR_BLEND_S = 0.3
 """Time constant over which the pelvis reference blends onto a re-anchored plan (s)."""
@@ -867,9 +871,7 @@ class GaitPlanner:
         planned_x, _, _, _ = self._stance_foot(f, phase, f.side)
         shift = min(max(actual_ankle_x - planned_x, -MAX_REANCHOR_M), MAX_REANCHOR_M)
         z, pitch = self._foot_pose_on_ground(f.x + shift, f.side)
-        on_own_tread = (self.terrain.height(actual_ankle_x, f.side)
-                        <= self.terrain.height(planned_x, f.side) + REANCHOR_MAX_RISE_M)
-        if f.mode == _STAIRS_DOWN and on_own_tread:
+        if f.mode == _STAIRS_DOWN:
             while shift < 0.0 and z > f.z + REANCHOR_MAX_RISE_M:
                 shift = min(shift + REANCHOR_STEP_M, 0.0)
                 z, pitch = self._foot_pose_on_ground(f.x + shift, f.side)

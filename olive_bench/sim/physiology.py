@@ -66,7 +66,9 @@ the set-point jumps at landing (P1 then 3.02 W/kg gross at 0.2); 0.25 until the 
 physics step (``trunk_balance.py``) and halved the hip torque's chatter; 0.29 until the net-work term was added
 (9d11c22), which then charged all of the net power: P1's flat walk (zero torque, 60 s after 10 s, session
 seed [0, 0]) cost 4.08 W/kg gross at 0.29 and 3.52 at 0.2, of which the net-work term was 0.86; 0.2 until
-the term charged only the net power above level walking's (``EffortModel.reference_net_power_w``)."""
+the term charged only the net power above level walking's (``EffortModel.reference_net_power_w``): P1's
+flat walk now costs 3.39 W/kg gross (``python benchmarks/effort_parts.py``: zero torque, 40 s after 10 s,
+seed 0), of which the net-work term is 0.08."""
 NET_WORK_EFFICIENCY = 0.25
 """Efficiency of the net positive work of the user's joints (Margaria's muscle efficiency): charged at
 ``(1 - METABOLIC_SCALE) / NET_WORK_EFFICIENCY`` on top of the scaled joint terms, so that in all it costs
