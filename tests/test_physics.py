@@ -249,40 +249,6 @@ def test_p1_climbs_the_course_stairs_under_adversarial_torque() -> None:
     assert run["x"][-1] > 32.0  # up and down both stair flights (risers from 25.0 m, the last tread ends at 31.5 m)
 
 
-def test_a_descending_foot_that_lands_high_is_re_planned_on_the_tread_above() -> None:
-    """A descending footfall whose re-anchored pose would rise a tread stays on its own tread while its
-    ankle landed low (``REANCHOR_MAX_RISE_M``: only the heel's footprint reaches the riser), and is
-    re-planned on the tread above when the ankle landed high there (``REANCHOR_UP_ANKLE_M``): that foot
-    really stands on it (P2 on the course, once a minute)."""
-    import copy
-
-    from olive_bench.sim import human
-
-    sim = ExoSimulator("P4", "stairs")
-    sim.reset(np.random.default_rng(0))
-    down = human.GAIT_MODES.index("stairs_down")
-    planner = sim.planner
-    for _ in range(3000):  # until a descending footfall is planned (the descent starts after about 10 s)
-        sim.step(np.zeros(2))
-        if any(f.mode == down for f in planner.footfalls):
-            break
-    i = next(k for k, f in enumerate(planner.footfalls) if f.mode == down)
-    f = planner.footfalls[i]
-    planned_x = planner._stance_foot(f, 0.0, f.side)[0]
-    # the smallest landing short of the plan whose resting pose reads one tread up
-    behind = next(d for d in np.arange(0.01, human.MAX_REANCHOR_M, 0.01)
-                  if planner._foot_pose_on_ground(f.x - d, f.side)[0] > f.z + 0.1)
-    rises = {}
-    for label, ankle_z in (("low", f.z + 0.02), ("high", f.z + 0.17)):
-        p = copy.deepcopy(planner)
-        p._ankle_z = [ankle_z, ankle_z]
-        footfall = p.footfalls[i]  # (re-planning may drop older footfalls from the list)
-        p._reanchor(i, planned_x - behind, 0.0)
-        rises[label] = footfall.z - f.z
-    assert rises["low"] <= human.REANCHOR_MAX_RISE_M
-    assert rises["high"] > 0.1  # one rise is 0.17 m
-
-
 @pytest.mark.parametrize("user", ["P1", "P4"])
 def test_a_foot_going_down_stairs_lands_on_its_own_tread(monkeypatch, user: str) -> None:
     """Going down, the swing foot is carried forward and down onto its tread (``DESCENT_CARRY_UNTIL``)

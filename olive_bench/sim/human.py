@@ -125,21 +125,21 @@ REANCHOR_MAX_RISE_M = 0.05
 """A descending footfall re-anchored where its foot landed may not rise by more than this above its plan
 (m): the foot is loaded on its tread, and a pose one tread up only means that its heel's footprint
 (``_foot_pose_on_ground``) reaches the riser behind it. Such a footfall moves forward, in
-``REANCHOR_STEP_M`` steps towards its planned x, to the first pose on its own tread; unless the ankle
-landed high (``REANCHOR_UP_ANKLE_M``)."""
+``REANCHOR_STEP_M`` steps towards its planned x, to the first pose on its own tread. A false positive:
+once a minute P2's foot really lands on the tread above on the course, 0.39 m behind its foothold, and the
+rule keeps its plan on the tread below (p99 hip torque 453 Nm, 96 steps above 4 Nm/kg in 60 s,
+``benchmarks/torque_spikes.py``). Holding the rule only while the ankle is over its own tread (the surface
+under the ankle at most this above the surface under the planned ankle; 3ea6330, reverted) mended P2 on the
+course (p99 286 Nm, 30 spikes) but let P3's and Hemiparetic's descending feet, which land 7-11 cm behind
+their footholds, re-plan up a tread 7 and 4 times a minute: their guide RMS rose from 14.5 to 24.2 and 6.3 to
+18.2 % BW on stairs. Holding it only while the ankle landed less than 0.10 m above its planned height
+(da2f0d1, reverted; the planner was given the ankles' heights) mended P2 on the course (p99 293 Nm, 38
+spikes; guide RMS 16.6 to 17.1 % BW) and HeavyTall on stairs (maximum 2364 to 1295 Nm, guide RMS 18.2 to
+10.8 % BW) and left the other users' zero-torque walks as they were, but section 5b's dither runs found new
+stumbles: Older's and Hemiparetic's down flights cost up to 20.7 and 13.7 W/kg in some of them (5.4-5.7
+otherwise), and the mean absolute apparent reduction of ``benchmarks/stair_flights.py --seeds 0,1,2`` rose
+from 1.57 to 3.63 % (Older -14.7 and +18.5 %)."""
 REANCHOR_STEP_M = 0.01
-REANCHOR_UP_ANKLE_M = 0.10
-"""A descending foot whose ankle lands this far (m) or more above its footfall's planned ankle height stands
-on the tread above (one rise is 0.17 m; a forefoot strike on its own tread holds the ankle a few cm above
-it): ``REANCHOR_MAX_RISE_M``'s rule does not apply, and the footfall is re-planned up a tread. Without this
-condition (9d11c22 to 2c83ef5) P2's foot, landing on the tread above 0.39 m behind its foothold once a
-minute on the course, was kept planned on the tread below: p99 hip torque 453 Nm, 96 steps above 4 Nm/kg
-in 60 s (``benchmarks/torque_spikes.py``). With it, 293 Nm and 38 steps, and HeavyTall's stairs walk went
-from a p99 of 414 Nm, a maximum of 2364 Nm and a guide RMS of 18.2 % BW to 376, 1295 and 10.8. P3's and
-Hemiparetic's practised memories changed with it and their stairs walks a little (spikes 20 to 18 and 15 to
-18, guide RMS 14.5 to 14.4 and 6.3 to 6.6 % BW); the other five users' did not change. The ankle's x over the tread above (3ea6330, reverted) instead
-re-planned P3's and Hemiparetic's feet, which land 7-11 cm behind their footholds with the ankle over the
-riser but the foot on its own tread, up a tread 7 and 4 times a minute."""
 REANCHOR_BLEND_S = 0.3
 """Time constant over which the pelvis reference blends onto a re-anchored plan (s)."""
 EARLY_STRIKE_FROM = 0.8
@@ -607,8 +607,6 @@ class GaitPlanner:
         self._x_offset = 0.0
         self._swing = [None, None]
         self._landing_due: list[Footfall | None] = [None, None]
-        self._ankle_z: Sequence[float] | None = None
-        """Heights (m) of the real ankles (2,) given to the current ``targets`` call; None if not given."""
         self._last_q = [_ZERO3, _ZERO3]
         self._landing_offset = [_ZERO3, _ZERO3]
         self._rate_source = None
@@ -878,8 +876,7 @@ class GaitPlanner:
         planned_x, _, _, _ = self._stance_foot(f, phase, f.side)
         shift = min(max(actual_ankle_x - planned_x, -MAX_REANCHOR_M), MAX_REANCHOR_M)
         z, pitch = self._foot_pose_on_ground(f.x + shift, f.side)
-        landed_high = self._ankle_z is not None and self._ankle_z[f.side] >= f.z + REANCHOR_UP_ANKLE_M
-        if f.mode == _STAIRS_DOWN and not landed_high:
+        if f.mode == _STAIRS_DOWN:
             while shift < 0.0 and z > f.z + REANCHOR_MAX_RISE_M:
                 shift = min(shift + REANCHOR_STEP_M, 0.0)
                 z, pitch = self._foot_pose_on_ground(f.x + shift, f.side)
@@ -892,8 +889,7 @@ class GaitPlanner:
 
     def targets(self, t: float, dt: float, dt_real: float | None = None,
                 actual_ankle_x: Sequence[float] | None = None,
-                foot_loads: Sequence[float] | None = None,
-                actual_ankle_z: Sequence[float] | None = None) -> GaitTargets:
+                foot_loads: Sequence[float] | None = None) -> GaitTargets:
         """Set-points for gait-clock time ``t + dt`` (s), and the gait events between ``t`` and ``t + dt``.
 
         The gait clock may run faster or slower than real time (``dt`` against ``dt_real``, the real
@@ -903,14 +899,11 @@ class GaitPlanner:
         to be). ``foot_loads`` (2,) (N), each foot's ground contact force: a swing foot loaded early in
         terminal swing ends its step now (``EARLY_STRIKE_LOAD_FRACTION``), and a foot going down stairs
         that is not yet loaded at its planned strike is re-anchored when it is (``LATE_LANDING_UNTIL``).
-        ``actual_ankle_z`` (2,) (m), the ankles' heights: a descending foot that lands high stands on the
-        tread above (``REANCHOR_UP_ANKLE_M``).
 
         Per-leg values are Python floats until the returned ``GaitTargets`` is built: this runs every
         control step, and scalar arithmetic on two legs is much cheaper than NumPy calls on (2,) arrays.
         """
         dt_real = dt if dt_real is None else dt_real
-        self._ankle_z = actual_ankle_z
         self._ensure(t + dt)
         tt = t + dt
         leg_i = [self._leg_index(tt, 0), self._leg_index(tt, 1)]
