@@ -28,8 +28,7 @@ FIELDS = ("base", "push", "lift")
 """The memory's arrays."""
 SCALARS = ("warmup_falls", "reference_activation", "reference_net_power_w", "pace_step", "pace_push")
 """Its scalars: falls while practising, the practice walk's mean muscle activation and mean net joint
-power (W), and the pace
-regulator's step-length multiple and push (N) at the end of it."""
+power (W), and the pace regulator's step-length multiple and push (N) at the end of it."""
 
 
 def store_dir() -> Path:
