@@ -152,7 +152,8 @@ def test_the_net_work_reference_is_the_users_own_unassisted_level_walking() -> N
     """After a reset the reference is the mean low-passed net joint power of the user's practised walk on
     flat ground, on every terrain (positive: the simulated body dissipates energy that the joints make up);
     a fresh zero-torque walk on flat ground puts in about that much, so the net-work term costs little
-    there (P1: reference 15.2 W, 0.22 W/kg)."""
+    there (P1, 5-30 s from seed 0: reference 15.2 W, 0.26 W/kg; the term's mean 0.09 W/kg, where charging
+    all of the net power would cost 0.76)."""
     from olive_bench.sim.simulator import ExoSimulator
 
     sim = ExoSimulator("P1", "flat")
@@ -162,15 +163,22 @@ def test_the_net_work_reference_is_the_users_own_unassisted_level_walking() -> N
     stairs = ExoSimulator("P1", "stairs")
     stairs.reset(np.random.default_rng(0))
     assert stairs.effort.reference_net_power_w == reference
-    net_power, net_rate = [], []
+    net_rate: list[float] = []  # the model's own net-work term, per control period (W/kg)
+    term = sim.effort._net_work_rate
+
+    def recording(net_power_w: float, dt: float) -> float:
+        net_rate.append(term(net_power_w, dt))
+        return net_rate[-1]
+
+    sim.effort._net_work_rate = recording
+    net_power = []
     for k in range(3000):
         sim.step(np.zeros(2))
         if k >= 500:
             net_power.append(sim.effort.net_power_w)
-            net_rate.append((1.0 - METABOLIC_SCALE) / NET_WORK_EFFICIENCY
-                            * max(sim.effort.net_power_w - reference, 0.0) / sim.effort.mass_kg)
+    assert len(net_rate) == 3000
     assert np.mean(net_power) == pytest.approx(reference, rel=0.25)
-    assert np.mean(net_rate) < 0.25  # W/kg; the whole net power would cost 0.7
+    assert np.mean(net_rate[500:]) < 0.25  # W/kg
 
 
 def test_the_net_work_filter_lags_by_its_time_constant() -> None:
