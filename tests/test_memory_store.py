@@ -25,3 +25,11 @@ def test_practising_again_reproduces_the_shipped_memory() -> None:
     fresh = practise_memory(user, device, terrain)
     assert np.array_equal(fresh.base, stored["base"])
     assert np.array_equal(fresh.push, stored["push"]) and np.array_equal(fresh.lift, stored["lift"])
+
+
+def test_a_practice_walk_without_a_settled_step_is_an_error() -> None:
+    """A memory needs the settled part of its practice walk for its effort references (mean activation and
+    net power); a walk too short to have one (or one that falls at every step) says so instead of
+    shipping NaN references, which would make fatigue, EMG and the observation NaN."""
+    with pytest.raises(RuntimeError, match=r"user 'P1' cannot practise walking on terrain 'flat'.*0 falls"):
+        practise_memory(load_user("P1"), load_device(), load_terrain("flat"), length_scale=1e-6)

@@ -382,8 +382,8 @@ class ExoSimulator:
         warp = 1.0 + min(max(CLOCK_WARP_PER_M * lag, -MAX_CLOCK_SLOWDOWN), MAX_CLOCK_SPEEDUP)
         xpos = d.xpos
         ankles_x = [float(xpos[b, 0]) for b in self._foot_bodies]
-        loads = self._foot_loads(d)
-        tg = self.planner.targets(self.clock, CONTROL_PERIOD_S * warp, CONTROL_PERIOD_S, ankles_x, loads)
+        loads, contact_z = self._foot_loads.loads_and_heights(d)
+        tg = self.planner.targets(self.clock, CONTROL_PERIOD_S * warp, CONTROL_PERIOD_S, ankles_x, loads, contact_z)
         self.clock += CONTROL_PERIOD_S * warp
         clear = self._pace_ground[self.terrain.sample_at(float(qpos[self._qpos_x]))]
         self._keep_pace(float(d.qvel[self._dof_x]), level=max(tg.mode) == 0 and clear)
@@ -633,7 +633,13 @@ def practise_memory(user: UserSpec, device: DeviceSpec, terrain_spec: TerrainSpe
         elif k >= settle_from:
             settled_activation.append(sim.effort.mean_activation)
             settled_net_power.append(sim.effort.net_power_w)
+    if not settled_activation:
+        raise RuntimeError(
+            f"user {user.name!r} cannot practise walking on terrain {terrain_spec.name!r}: none of the last "
+            f"{steps - settle_from} of its {steps} practice control steps was walked without a fall ({falls} "
+            "falls), so it has no reference activation or net power to measure effort against; check the "
+            "user's traits or the terrain spec")
     sim.memory.warmup_falls = falls
-    sim.memory.reference_activation = float(np.mean(settled_activation)) if settled_activation else math.nan
-    sim.memory.reference_net_power_w = float(np.mean(settled_net_power)) if settled_net_power else math.nan
+    sim.memory.reference_activation = float(np.mean(settled_activation))
+    sim.memory.reference_net_power_w = float(np.mean(settled_net_power))
     return sim.memory
