@@ -264,10 +264,10 @@ def test_a_foot_going_down_stairs_lands_on_its_own_tread(monkeypatch, user: str)
     moves: list[tuple[int, float]] = []
     reanchor = human.GaitPlanner._reanchor
 
-    def recording(self, i, actual_ankle_x, phase, *contact_z):
+    def recording(self, i, actual_ankle_x, phase):
         f = self.footfalls[i]
         mode, z = f.mode, f.z
-        reanchor(self, i, actual_ankle_x, phase, *contact_z)
+        reanchor(self, i, actual_ankle_x, phase)
         moves.append((mode, self.footfalls[i].z - z))
 
     monkeypatch.setattr(human.GaitPlanner, "_reanchor", recording)
