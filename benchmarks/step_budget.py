@@ -54,7 +54,7 @@ PARTS_IN_SIMULATOR: tuple[tuple[str, type, tuple[str, ...]], ...] = (
     ("gait planner: targets", GaitPlanner, ("targets",)),
     ("gait planner: support torques", GaitPlanner, ("support_torques",)),
     ("motor memory: feedforward + adapt", MotorMemory, ("feedforward", "adapt")),
-    ("foot loads (contacts)", FootLoads, ("__call__",)),
+    ("foot loads (contacts)", FootLoads, ("loads_and_heights",)),
     ("fall check (contacts)", ExoSimulator, ("_body_touches_ground",)),
     ("safety layer", ExoSimulator, ("_safe_command",)),
     ("period summary", ExoSimulator, ("_period_summary",)),

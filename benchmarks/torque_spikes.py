@@ -83,11 +83,11 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
     landings: list[tuple[int, float, float]] = []  # (gait mode, actual - planned ankle x (m), rise (m))
     reanchor = planner._reanchor
 
-    def recording(i: int, actual_ankle_x: float, phase: float) -> None:
+    def recording(i: int, actual_ankle_x: float, phase: float, *contact_z: float) -> None:
         f = planner.footfalls[i]
         planned_x = planner._stance_foot(f, phase, f.side)[0]
         mode, z = f.mode, f.z
-        reanchor(i, actual_ankle_x, phase)
+        reanchor(i, actual_ankle_x, phase, *contact_z)
         landings.append((mode, actual_ankle_x - planned_x, planner.footfalls[i].z - z))
 
     planner._reanchor = recording  # this planner only

@@ -34,9 +34,9 @@ def test_the_shifts_found_are_the_planners_own_re_anchorings(monkeypatch):
     made: list[float] = []
     original = human.GaitPlanner._reanchor
 
-    def recording(self, i, actual_ankle_x, phase):
+    def recording(self, i, actual_ankle_x, phase, *contact_z):
         x0 = self.footfalls[i].x
-        original(self, i, actual_ankle_x, phase)
+        original(self, i, actual_ankle_x, phase, *contact_z)
         if self.footfalls[i].x != x0:
             made.append(self.footfalls[i].x - x0)
 

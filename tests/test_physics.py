@@ -264,10 +264,10 @@ def test_a_foot_going_down_stairs_lands_on_its_own_tread(monkeypatch, user: str)
     moves: list[tuple[int, float]] = []
     reanchor = human.GaitPlanner._reanchor
 
-    def recording(self, i, actual_ankle_x, phase):
+    def recording(self, i, actual_ankle_x, phase, *contact_z):
         f = self.footfalls[i]
         mode, z = f.mode, f.z
-        reanchor(self, i, actual_ankle_x, phase)
+        reanchor(self, i, actual_ankle_x, phase, *contact_z)
         moves.append((mode, self.footfalls[i].z - z))
 
     monkeypatch.setattr(human.GaitPlanner, "_reanchor", recording)

@@ -16,6 +16,7 @@ per phase bin, and the circular moving average by which such curves are low-pass
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from itertools import pairwise
 
@@ -35,7 +36,8 @@ cleanly separates the two."""
 
 
 class FootLoads:
-    """Sum of the normal contact forces (N) on each foot's geoms, left then right."""
+    """Sum of the normal contact forces (N) on each foot's geoms, left then right; with
+    ``loads_and_heights``, also where each foot touches the ground."""
 
     def __init__(self, model: mujoco.MjModel, foot_bodies: Sequence[int]) -> None:
         body_of = np.asarray(model.geom_bodyid)
@@ -45,18 +47,29 @@ class FootLoads:
         self._force = np.zeros(6)
 
     def __call__(self, data: mujoco.MjData) -> tuple[float, float]:
-        load = [0.0, 0.0]
+        return self.loads_and_heights(data)[0]
+
+    def loads_and_heights(self, data: mujoco.MjData) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Each foot's load (N) and the height (m, world z) of its contacts, weighted by their normal
+        forces; the height is NaN for a foot without load."""
+        load, moment = [0.0, 0.0], [0.0, 0.0]
         n = data.ncon
         if not n:
-            return 0.0, 0.0
+            return (0.0, 0.0), (math.nan, math.nan)
         side_of, f = self._side_of_geom, self._force
-        # the geom pairs of all contacts in one read (a per-contact data.contact[i] costs about 1 us each)
-        for i, (geom1, geom2) in enumerate(data.contact.geom[:n].tolist()):
+        contact = data.contact
+        # the geom pairs and heights of all contacts in one read (a per-contact data.contact[i] costs
+        # about 1 us each)
+        heights_all = contact.pos[:n, 2].tolist()
+        for i, (geom1, geom2) in enumerate(contact.geom[:n].tolist()):
             side = side_of.get(geom1, side_of.get(geom2))
             if side is not None:
                 mujoco.mj_contactForce(self._model, data, i, f)
-                load[side] += float(f[0])
-        return load[0], load[1]
+                fn = float(f[0])
+                load[side] += fn
+                moment[side] += fn * heights_all[i]
+        heights = tuple(m / w if w > 0.0 else math.nan for m, w in zip(moment, load))
+        return (load[0], load[1]), heights
 
 
 def contact_events(loaded: np.ndarray, min_unloaded_steps: int) -> tuple[np.ndarray, np.ndarray]:

@@ -123,26 +123,31 @@ MAX_REANCHOR_M = 0.15
 REANCHOR_THRESHOLD_M = 0.01
 REANCHOR_MAX_RISE_M = 0.05
 """A descending footfall re-anchored where its foot landed may not rise by more than this above its plan
-(m): the foot is loaded on its tread, and a pose one tread up only means that its heel's footprint
-(``_foot_pose_on_ground``) reaches the riser behind it. Such a footfall moves forward, in
-``REANCHOR_STEP_M`` steps towards its planned x, to the first pose on its own tread. A false positive:
-once a minute P2's foot really lands on the tread above on the course, 0.39 m behind its foothold, and the
-rule keeps its plan on the tread below (p99 hip torque 453 Nm, 96 steps above 4 Nm/kg in 60 s,
-``benchmarks/torque_spikes.py``). Holding the rule only while the ankle is over its own tread (the surface
-under the ankle at most this above the surface under the planned ankle; 3ea6330, reverted) mended P2 on the
-course (p99 286 Nm, 30 spikes) but let P3's and Hemiparetic's descending feet, which land 7-11 cm behind
-their footholds, re-plan up a tread 7 and 4 times a minute: their guide RMS rose from 14.5 to 24.2 and 6.3 to
-18.2 % BW on stairs. Holding it only while the ankle landed less than 0.10 m above its planned height
-(da2f0d1, reverted; the planner was given the ankles' heights) mended P2 on the course (p99 293 Nm, 38
-spikes; guide RMS 16.6 to 17.1 % BW) and HeavyTall on stairs (maximum 2364 to 1295 Nm, guide RMS 18.2 to
-10.8 % BW) and left the other users' zero-torque walks as they were, but section 5b's dither runs found new
-stumbles: Older's and Hemiparetic's down flights cost up to 20.7 and 13.7 W/kg in some of them (5.4-5.7
-otherwise), and the mean absolute apparent reduction of ``benchmarks/stair_flights.py --seeds 0,1,2`` rose
-from 1.57 to 3.63 % (Older -14.7 and +18.5 %). Re-planning a descending foot onto the tread above when its
-contacts touch that tread (3654a11, reverted) mended P2 on the course (p99 182 Nm, 10 spikes, guide 11.0 %
-BW) and lowered that noise to 1.29 %, but under adversarial torque Older stopped at the top of a descent
-for the last 4 of its 10 minutes: a foot straddling the landing's edge was re-planned onto the landing at
-every step (``docs/simulator-changes.md``)."""
+(m) unless the foot stands on the tread above (``REANCHOR_CONTACT_TOLERANCE_M``): a foot loaded on its own
+tread whose pose one tread up only means that its heel's footprint (``_foot_pose_on_ground``) reaches the
+riser behind it moves forward, in ``REANCHOR_STEP_M`` steps towards its planned x, to the first pose on its
+own tread. Until 2026-12-24 the rule held for every landing, also for a foot that really came down on the
+tread above: once a minute on the course P2's did, 0.39 m behind its foothold, the plan stayed on the tread
+below, and the body fell further behind it at every step (p99 hip torque 453 Nm, 96 steps above 4 Nm/kg in
+60 s, guide RMS 16.6 % BW, ``benchmarks/torque_spikes.py --terrains stairs,course``). Two other exceptions,
+by the ankle's position, were tried and reverted (``docs/simulator-changes.md``). The tread above is the one
+under the foot's own landed x (its full move back, up to ``MAX_REANCHOR_UP_M``), not the one under the
+pose ``MAX_REANCHOR_M`` back: compared with the latter (3654a11, reverted), a foot straddling a landing's
+edge, its contacts 28.5 cm up, was re-planned two treads up at every step, and Older stood still at the top
+of a descent for the last 4 of 10 minutes under adversarial torque."""
+REANCHOR_CONTACT_TOLERANCE_M = 0.02
+"""A descending foot stands on the tread above its plan, and is re-anchored there despite
+``REANCHOR_MAX_RISE_M`` (by up to ``MAX_REANCHOR_UP_M``), when its contacts (their height weighted by their
+normal forces, ``FootLoads.loads_and_heights``) are less than this (m) below that tread's surface. On stairs
+with a 0.17 m rise a foot standing up there touches at +16.8 to +16.9 cm above its planned tread, a heel
+against the riser behind its own tread at +2 to +12 cm. With 0.05 m a heel touching the riser at +11.7 cm
+counted as standing up there: P5's down flights in section 5b's dither runs cost up to 11.4 W/kg (5.8-6.1
+otherwise; ``benchmarks/stair_flights.py --seeds 0,1,2``)."""
+MAX_REANCHOR_UP_M = 0.60
+"""Largest backward move (m) of a descending footfall re-anchored onto a tread above, to where its foot
+stands (two treads; other re-anchorings move by at most ``MAX_REANCHOR_M``). With 0.30 m a foot that stood
+two treads up was re-planned one tread up: Hemiparetic's down flight cost 20.0 W/kg in a stairs run (zero
+torque, section 5b's seed 0), with each footfall of one leg re-planned 30 cm back at every step."""
 REANCHOR_STEP_M = 0.01
 REANCHOR_BLEND_S = 0.3
 """Time constant over which the pelvis reference blends onto a re-anchored plan (s)."""
@@ -874,16 +879,28 @@ class GaitPlanner:
             return True
         return False
 
-    def _reanchor(self, i: int, actual_ankle_x: float, phase: float) -> None:
-        """A foot landed away from its plan: move footfall ``i`` to where it is and plan anew from it."""
+    def _reanchor(self, i: int, actual_ankle_x: float, phase: float, contact_z: float = math.nan) -> None:
+        """A foot landed away from its plan: move footfall ``i`` to where it is and plan anew from it.
+
+        ``contact_z`` (m) is the height at which the foot touches the ground (its contacts' mean, weighted
+        by their normal forces; NaN if unknown): a descending foot whose pose one tread up only reflects
+        its heel's footprint reaching the riser behind it stays on its own tread
+        (``REANCHOR_MAX_RISE_M``), unless it really stands up there (``REANCHOR_CONTACT_TOLERANCE_M``)."""
         f = self.footfalls[i]
         planned_x, _, _, _ = self._stance_foot(f, phase, f.side)
-        shift = min(max(actual_ankle_x - planned_x, -MAX_REANCHOR_M), MAX_REANCHOR_M)
+        wanted = actual_ankle_x - planned_x
+        shift = min(max(wanted, -MAX_REANCHOR_M), MAX_REANCHOR_M)
         z, pitch = self._foot_pose_on_ground(f.x + shift, f.side)
-        if f.mode == _STAIRS_DOWN:
-            while shift < 0.0 and z > f.z + REANCHOR_MAX_RISE_M:
-                shift = min(shift + REANCHOR_STEP_M, 0.0)
-                z, pitch = self._foot_pose_on_ground(f.x + shift, f.side)
+        if f.mode == _STAIRS_DOWN and z > f.z + REANCHOR_MAX_RISE_M:
+            up_shift = min(max(wanted, -MAX_REANCHOR_UP_M), 0.0)
+            z_up, pitch_up = self._foot_pose_on_ground(f.x + up_shift, f.side)
+            raised_surface = self.terrain.height(f.x, f.side) + (z_up - f.z)
+            if z_up > f.z + REANCHOR_MAX_RISE_M and contact_z > raised_surface - REANCHOR_CONTACT_TOLERANCE_M:
+                shift, z, pitch = up_shift, z_up, pitch_up
+            else:
+                while shift < 0.0 and z > f.z + REANCHOR_MAX_RISE_M:
+                    shift = min(shift + REANCHOR_STEP_M, 0.0)
+                    z, pitch = self._foot_pose_on_ground(f.x + shift, f.side)
         if abs(shift) < REANCHOR_THRESHOLD_M:
             return
         f.x += shift
@@ -893,7 +910,8 @@ class GaitPlanner:
 
     def targets(self, t: float, dt: float, dt_real: float | None = None,
                 actual_ankle_x: Sequence[float] | None = None,
-                foot_loads: Sequence[float] | None = None) -> GaitTargets:
+                foot_loads: Sequence[float] | None = None,
+                foot_contact_z: Sequence[float] | None = None) -> GaitTargets:
         """Set-points for gait-clock time ``t + dt`` (s), and the gait events between ``t`` and ``t + dt``.
 
         The gait clock may run faster or slower than real time (``dt`` against ``dt_real``, the real
@@ -903,6 +921,9 @@ class GaitPlanner:
         to be). ``foot_loads`` (2,) (N), each foot's ground contact force: a swing foot loaded early in
         terminal swing ends its step now (``EARLY_STRIKE_LOAD_FRACTION``), and a foot going down stairs
         that is not yet loaded at its planned strike is re-anchored when it is (``LATE_LANDING_UNTIL``).
+        ``foot_contact_z`` (2,) (m), the height at which each foot touches the ground (NaN where it does
+        not): a descending foot re-anchored onto the tread above only if it stands there
+        (``REANCHOR_CONTACT_TOLERANCE_M``).
 
         Per-leg values are Python floats until the returned ``GaitTargets`` is built: this runs every
         control step, and scalar arithmetic on two legs is much cheaper than NumPy calls on (2,) arrays.
@@ -931,7 +952,8 @@ class GaitPlanner:
                 if t < f.t <= tt or (due and loaded):
                     self._landing_due[side] = None
                     before = self._pelvis_x(tt)
-                    self._reanchor(i, float(actual_ankle_x[side]), phase_now if due else 0.0)
+                    self._reanchor(i, float(actual_ankle_x[side]), phase_now if due else 0.0,
+                                   math.nan if foot_contact_z is None else float(foot_contact_z[side]))
                     self._x_offset += before - self._pelvis_x(tt)  # no jump in the pelvis reference
                     replanned = True  # footfalls after i (and old ones) may have changed: look up again
             if replanned:

@@ -382,8 +382,8 @@ class ExoSimulator:
         warp = 1.0 + min(max(CLOCK_WARP_PER_M * lag, -MAX_CLOCK_SLOWDOWN), MAX_CLOCK_SPEEDUP)
         xpos = d.xpos
         ankles_x = [float(xpos[b, 0]) for b in self._foot_bodies]
-        loads = self._foot_loads(d)
-        tg = self.planner.targets(self.clock, CONTROL_PERIOD_S * warp, CONTROL_PERIOD_S, ankles_x, loads)
+        loads, contact_z = self._foot_loads.loads_and_heights(d)
+        tg = self.planner.targets(self.clock, CONTROL_PERIOD_S * warp, CONTROL_PERIOD_S, ankles_x, loads, contact_z)
         self.clock += CONTROL_PERIOD_S * warp
         clear = self._pace_ground[self.terrain.sample_at(float(qpos[self._qpos_x]))]
         self._keep_pace(float(d.qvel[self._dof_x]), level=max(tg.mode) == 0 and clear)
