@@ -14,6 +14,9 @@ from a reset on each terrain under zero torque (one session, ``--seed``) and pri
 * landings (a foot's contact force above ``CONTACT_THRESHOLD_N`` after at least ``AIRBORNE_S`` in the air,
   from 2 s on) and how many of them lifted off again (below the threshold) within ``RELIFT_S``, in all and
   per terrain label under the pelvis at the landing (``relifted_by_terrain``: slope_up, slope_down, ...);
+* kinks of the set-points: control steps at which a leg's hip or knee reference changes its per-step
+  change by more than ``KINK_DEG`` (a corner in the reference path, not fast motion), from 2 s on, and how
+  many of the spike steps come at most ``KINK_WINDOW_STEPS`` control steps after one (``after kink``);
 * per gait mode, the footfalls re-anchored to where the foot was (``GaitPlanner._reanchor``): how many,
   the mean of the foot's actual minus planned ankle position there (cm), and how many the re-anchoring
   moved up by more than ``TREAD_UP_M`` (a stair tread: the footfall was re-planned on the tread above).
@@ -48,6 +51,10 @@ SPIKE_NM_PER_KG = 4.0
 """Hip torque counted as a spike (Nm per kg of body mass; normative walking peaks are 0.5-1.2 Nm/kg)."""
 TREAD_UP_M = 0.05
 """A re-anchoring that raises a footfall by more than this (m) moved it onto a higher surface."""
+KINK_DEG = 4.0
+"""A change of a hip or knee set-point's per-step change (deg per control step) counted as a kink."""
+KINK_WINDOW_STEPS = 2
+"""A spike at most this many control steps after a kink follows it."""
 START_S, STEADY_FROM_S = 1.0, 2.0
 AIRBORNE_S, RELIFT_S = 0.1, 0.1
 """A landing follows at least ``AIRBORNE_S`` (s) with the foot's force below ``CONTACT_THRESHOLD_N``, and
@@ -61,6 +68,24 @@ def chatter(torque: np.ndarray, restarts: np.ndarray) -> float:
     d2 = np.abs(torque[2:] - 2 * torque[1:-1] + torque[:-2])
     spans = restarts[1:-1] | restarts[2:]
     return float(d2[~spans].mean()) if (~spans).any() else float("nan")
+
+
+def kink_steps(reference: np.ndarray, threshold_deg: float, restarts: np.ndarray) -> np.ndarray:
+    """Bool per step (n,): a kink of the set-points ``reference`` (n, legs, joints) (rad, hip and knee
+    first), that is a second difference of a leg's hip or knee reference above ``threshold_deg``; never at
+    the first two steps or where the second difference spans a step in ``restarts``."""
+    d2 = np.abs(reference[2:, :, :2] - 2 * reference[1:-1, :, :2] + reference[:-2, :, :2]).max(axis=(1, 2))
+    out = np.zeros(len(reference), dtype=bool)
+    out[2:] = (np.degrees(d2) > threshold_deg) & ~(restarts[1:-1] | restarts[2:])
+    return out
+
+
+def follows(events: np.ndarray, causes: np.ndarray, window: int) -> np.ndarray:
+    """Bool per step: ``events`` (n,) at most ``window`` steps after (or at) a step of ``causes`` (n,)."""
+    near = causes.copy()
+    for lag in range(1, window + 1):
+        near[lag:] |= causes[:-lag]
+    return events & near
 
 
 def relifts_by_label(loaded: np.ndarray, labels: list[str], first: int, airborne_steps: int,
@@ -94,6 +119,7 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
     mass = float(sim.user.mass_kg)
     n = round(seconds / CONTROL_PERIOD_S)
     hip, metabolic, guide_z = np.empty((n, 2)), np.empty(n), np.empty(n)
+    reference = np.empty((n, 2, 3))
     restarts = np.zeros(n, dtype=bool)
     loaded = np.zeros((n, 2), dtype=bool)
     labels: list[str] = []
@@ -102,6 +128,7 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
         out = sim.step(np.zeros(2))
         loaded[k] = np.asarray(sim._foot_loads(sim.data)) > CONTACT_THRESHOLD_N
         hip[k] = out.human_hip_torque
+        reference[k] = out.joint_angle_ref
         metabolic[k] = out.metabolic_rate
         guide_z[k] = out.guide_force[1]
         labels.append(out.terrain)
@@ -114,6 +141,8 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
     start, steady = slice(0, round(START_S / CONTROL_PERIOD_S)), slice(round(STEADY_FROM_S / CONTROL_PERIOD_S), n)
     landing_args = (steady.start, round(AIRBORNE_S / CONTROL_PERIOD_S), round(RELIFT_S / CONTROL_PERIOD_S))
     n_landings, relifted = landings_and_relifts(loaded, *landing_args)
+    kinks = kink_steps(reference, KINK_DEG, restarts)
+    spikes = torque > SPIKE_NM_PER_KG * mass
     modes = {}
     for m, name in enumerate(GAIT_MODES):
         rows = [(dx, dz) for mode, dx, dz in landings if mode == m]
@@ -126,7 +155,9 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
         "start_max_torque_nm": float(torque[start].max()), "start_max_metabolic": float(metabolic[start].max()),
         "steady_max_torque_nm": float(torque[steady].max()),
         "steady_p99_torque_nm": float(np.percentile(torque[steady], 99)),
-        "spike_steps": int((torque[steady] > SPIKE_NM_PER_KG * mass).sum()),
+        "spike_steps": int(spikes[steady].sum()),
+        "kink_steps": int(kinks[steady].sum()),
+        "spikes_after_kink": int(follows(spikes, kinks, KINK_WINDOW_STEPS)[steady].sum()),
         "steady_mean_metabolic": float(metabolic[steady].mean()),
         "chatter_nm_per_kg": chatter(hip[steady], restarts[steady]) / mass,
         "hip_rms_nm_per_kg": float(np.sqrt(np.mean(hip[steady] ** 2))) / mass,
@@ -151,9 +182,10 @@ def main(argv: list[str] | None = None) -> int:
     terrains = comma_names(args.terrains, list(terrain_names()), "terrain")
     print(f"zero torque, {args.seconds:g} s per run from a reset, seed {args.seed}; spikes: |hip torque| > "
           f"{SPIKE_NM_PER_KG:g} Nm/kg from {STEADY_FROM_S:g} s on; chatter and RMS of the hip torque in Nm/kg; "
-          f"'up': footfalls re-anchored > {100 * TREAD_UP_M:g} cm higher")
+          f"'up': footfalls re-anchored > {100 * TREAD_UP_M:g} cm higher; kinks: steps with a hip or knee set-point's "
+          f"second difference > {KINK_DEG:g} deg, 'after': spikes within {KINK_WINDOW_STEPS} steps of one")
     print(f"{'user':12s} {'terrain':8s} {'start max Nm':>12s} {'W/kg':>6s} {'max Nm':>7s} {'p99 Nm':>7s} {'spikes':>6s} "
-          f"{'W/kg':>5s} {'chatter':>7s} {'RMS':>5s} {'guide %BW':>9s} {'landings':>8s} {'relifted':>8s} falls  "
+          f"{'kinks':>5s} {'after':>5s} {'W/kg':>5s} {'chatter':>7s} {'RMS':>5s} {'guide %BW':>9s} {'landings':>8s} {'relifted':>8s} falls  "
           f"re-anchored footfalls per mode (n, mean offset cm, up) | relifted per terrain label (of landings)")
     runs = []
     for terrain in terrains:
@@ -165,7 +197,7 @@ def main(argv: list[str] | None = None) -> int:
                                        for lab, v in r["relifted_by_terrain"].items())
             print(f"{user:12s} {terrain:8s} {r['start_max_torque_nm']:12.0f} {r['start_max_metabolic']:6.1f} "
                   f"{r['steady_max_torque_nm']:7.0f} {r['steady_p99_torque_nm']:7.0f} {r['spike_steps']:6d} "
-                  f"{r['steady_mean_metabolic']:5.2f} {r['chatter_nm_per_kg']:7.3f} {r['hip_rms_nm_per_kg']:5.3f} "
+                  f"{r['kink_steps']:5d} {r['spikes_after_kink']:5d} {r['steady_mean_metabolic']:5.2f} {r['chatter_nm_per_kg']:7.3f} {r['hip_rms_nm_per_kg']:5.3f} "
                   f"{r['guide_vertical_rms_pct_bw']:9.1f} {r['landings']:8d} "
                   f"{r['relifted']:8d} {r['falls']:5d}  {modes}", flush=True)
     if args.json:
