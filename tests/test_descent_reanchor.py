@@ -19,20 +19,27 @@ RISE_M = 0.17
 """The stairs' rise (``envs/terrains/stairs.toml``)."""
 
 
-@pytest.fixture(scope="module")
-def descending():
-    """P1 on stairs, stepped (zero torque) until a descending footfall has just been planned as the
-    leg's current one; returns the planner and that footfall's index."""
+def first_descending_footfall(behind_m: float, above_m: float, steps: int):
+    """P1 on stairs, stepped (zero torque) until the left leg's current footfall goes down stairs with the
+    surface ``behind_m`` behind it more than ``above_m`` higher; returns the planner and that footfall's
+    index."""
     sim = ExoSimulator("P1", "stairs")
     sim.reset(np.random.default_rng(0))
-    for _ in range(2000):
+    for _ in range(steps):
         sim.step(np.zeros(2))
         pl = sim.planner
         i = pl._leg_index(sim.clock, 0)
         f = pl.footfalls[i]
-        if f.mode == human._STAIRS_DOWN and pl.terrain.height(f.x - 0.3, 0) > pl.terrain.height(f.x, 0) + 0.1:
+        if f.mode == human._STAIRS_DOWN and pl.terrain.height(f.x - behind_m, 0) > pl.terrain.height(f.x, 0) + above_m:
             return pl, i
-    raise AssertionError("no descending footfall in 20 s")
+    raise AssertionError(f"no descending footfall with the surface {behind_m} m behind it {above_m} m higher "
+                         f"in {steps} steps")
+
+
+@pytest.fixture(scope="module")
+def descending():
+    """A descending footfall just planned as the leg's current one."""
+    return first_descending_footfall(0.3, 0.1, 2000)
 
 
 def landed(planner, i: int, behind_m: float, contact_above_m: float):
@@ -68,18 +75,8 @@ def test_a_heel_against_the_riser_keeps_the_foot_on_its_own_tread(descending, co
 
 @pytest.fixture(scope="module")
 def mid_flight():
-    """P1 on stairs, stepped (zero torque) until the leg's current footfall goes down a flight with two
-    treads above it within ``MAX_REANCHOR_UP_M``; returns the planner and that footfall's index."""
-    sim = ExoSimulator("P1", "stairs")
-    sim.reset(np.random.default_rng(0))
-    for _ in range(4000):
-        sim.step(np.zeros(2))
-        pl = sim.planner
-        i = pl._leg_index(sim.clock, 0)
-        f = pl.footfalls[i]
-        if f.mode == human._STAIRS_DOWN and pl.terrain.height(f.x - 0.58, 0) > pl.terrain.height(f.x, 0) + 0.3:
-            return pl, i
-    raise AssertionError("no descending footfall mid-flight in 40 s")
+    """A descending footfall mid-flight, with two treads above it within ``MAX_REANCHOR_UP_M``."""
+    return first_descending_footfall(0.58, 0.3, 4000)
 
 
 def test_a_foot_straddling_a_tread_edge_is_compared_with_the_tread_under_it(mid_flight) -> None:
