@@ -149,6 +149,9 @@ stands (two treads; other re-anchorings move by at most ``MAX_REANCHOR_M``). Wit
 two treads up was re-planned one tread up: Hemiparetic's down flight cost 20.0 W/kg in a stairs run (zero
 torque, section 5b's seed 0), with each footfall of one leg re-planned 30 cm back at every step."""
 REANCHOR_STEP_M = 0.01
+SWING_LIFT_RISE_PER_STEP, SWING_LIFT_FALL_PER_STEP = 1.5, 0.75
+"""Largest change per control step of a level swing's clearance lift, in tries of the clearance search
+(hip +0.02, knee +0.04 rad each)."""
 REANCHOR_BLEND_S = 0.3
 """Time constant over which the pelvis reference blends onto a re-anchored plan (s)."""
 EARLY_STRIKE_FROM = 0.8
@@ -486,6 +489,8 @@ class GaitPlanner:
         self._prev_pelvis: list[float] = [0.0, 0.0, 0.0]
         """Pelvis reference (m, m, rad) of the previous control step."""
         self._swing: list[SwingPath | None] = [None, None]
+        self._swing_lift: list[float] = [0.0, 0.0]
+        self._swing_lift_path: list[SwingPath | None] = [None, None]
         self._last_q: list[tuple[float, float, float]] = [_ZERO3, _ZERO3]
         """Joint set-points (rad) of the previous control step, per side."""
         self._landing_offset: list[_Joints] = [_ZERO3, _ZERO3]
@@ -615,6 +620,7 @@ class GaitPlanner:
         self._pitch = math.nan
         self._x_offset = 0.0
         self._swing = [None, None]
+        self._swing_lift, self._swing_lift_path = [0.0, 0.0], [None, None]
         self._landing_due: list[Footfall | None] = [None, None]
         self._last_q = [_ZERO3, _ZERO3]
         self._landing_offset = [_ZERO3, _ZERO3]
@@ -739,13 +745,18 @@ class GaitPlanner:
         else:
             aq = _via_peak(phase, 0.62, 0.76, _ANKLE_PUSH_OFF_RAD, 0.0, _ANKLE_SWING_RAD, q1[2], stride)
         lift_off = self.stance_fraction
+        tries = 0
         if lift_off + 0.01 < phase < self._clearance_end - 0.02:
             clearance = path.clearance_m * math.sin(math.pi * (phase - lift_off) / (self._clearance_end - lift_off))
-            for _ in range(12):
-                if self._sole_gap(hip, pelvis_pitch, hq, kq, aq, side) >= clearance:
-                    break
-                hq += 0.02
-                kq += 0.04
+            while tries < 12 and self._sole_gap(hip, pelvis_pitch, hq + 0.02 * tries, kq + 0.04 * tries, aq,
+                                                 side) < clearance:
+                tries += 1
+        # the lift follows the wanted one at bounded rates, so that the set-points do not kink
+        held = self._swing_lift[side] if path is self._swing_lift_path[side] else 0.0
+        lift = min(max(float(tries), held - SWING_LIFT_FALL_PER_STEP), held + SWING_LIFT_RISE_PER_STEP)
+        self._swing_lift[side], self._swing_lift_path[side] = lift, path
+        hq += 0.02 * lift
+        kq += 0.04 * lift
         if nxt.mode == _SLOPE_UP and phase > 0.5 * (lift_off + self._clearance_end):
             want = min(SLOPE_UP_DESCENT_MPS * (1.0 - phase) * stride, path.clearance_m)
             hq, kq = self._lift_to_gap(hip, pelvis_pitch, hq, kq, aq, side, want)
