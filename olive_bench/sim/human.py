@@ -151,7 +151,12 @@ torque, section 5b's seed 0), with each footfall of one leg re-planned 30 cm bac
 REANCHOR_STEP_M = 0.01
 SWING_LIFT_RISE_PER_STEP, SWING_LIFT_FALL_PER_STEP = 1.5, 0.75
 """Largest change per control step of a level swing's clearance lift, in tries of the clearance search
-(hip +0.02, knee +0.04 rad each)."""
+(hip +0.02, knee +0.04 rad each): the lift follows the wanted number of tries at these rates, so that the
+set-points do not kink where a sole point passes a riser or a stone (docs/simulator-changes.md)."""
+STAIR_LIFT_RISE_M_PER_STEP, STAIR_LIFT_FALL_M_PER_STEP = 0.015, 0.008
+"""Largest change per control step (m) of a stair swing's clearance lift (``_stair_swing_foot``)."""
+STAIR_LIFT_FADE_FROM = 0.8
+"""Fraction of a stair swing from which its clearance lift fades out (quintic, to none at the landing)."""
 REANCHOR_BLEND_S = 0.3
 """Time constant over which the pelvis reference blends onto a re-anchored plan (s)."""
 EARLY_STRIKE_FROM = 0.8
@@ -491,6 +496,10 @@ class GaitPlanner:
         self._swing: list[SwingPath | None] = [None, None]
         self._swing_lift: list[float] = [0.0, 0.0]
         self._swing_lift_path: list[SwingPath | None] = [None, None]
+        """Clearance lift (tries) of each leg's level swing, and the swing path it was held for."""
+        self._stair_lift: list[float] = [0.0, 0.0]
+        self._stair_lift_of: list[Footfall | None] = [None, None]
+        """Clearance lift (m) of each leg's stair swing, and the footfall that swing started from."""
         self._last_q: list[tuple[float, float, float]] = [_ZERO3, _ZERO3]
         """Joint set-points (rad) of the previous control step, per side."""
         self._landing_offset: list[_Joints] = [_ZERO3, _ZERO3]
@@ -621,6 +630,7 @@ class GaitPlanner:
         self._x_offset = 0.0
         self._swing = [None, None]
         self._swing_lift, self._swing_lift_path = [0.0, 0.0], [None, None]
+        self._stair_lift, self._stair_lift_of = [0.0, 0.0], [None, None]
         self._landing_due: list[Footfall | None] = [None, None]
         self._last_q = [_ZERO3, _ZERO3]
         self._landing_offset = [_ZERO3, _ZERO3]
@@ -797,7 +807,9 @@ class GaitPlanner:
 
         A Cartesian path from the pre-swing pose to the next tread: up before forward when climbing,
         forward and down at once when descending (``DESCENT_CARRY_UNTIL``), lifted further wherever a sole
-        point would come closer to the stairs than the mode's clearance (1 cm when climbing).
+        point would come closer to the stairs than the mode's clearance (1 cm when climbing). The lift
+        follows the wanted one at bounded rates (``STAIR_LIFT_RISE_M_PER_STEP``, ``..._FALL_...``) and
+        fades out from ``STAIR_LIFT_FADE_FROM`` of the swing, so that it never jumps between control steps.
         """
         p0 = self._preswing_start
         x0, z0, pitch0, _ = self._stance_foot(f, p0, side)
@@ -817,13 +829,17 @@ class GaitPlanner:
             margin = clearance
         x = x0 + (x1 - x0) * sx
         p = pitch0 + (pitch1 - pitch0) * smooth5(s / 0.5)
+        wanted = 0.0
         if s < 0.9:
             for pt in (self.heel, self.ball):
                 px, pz = rot(pt, p)
                 floor = self.terrain.max_height(x + px - 0.02, x + px + 0.02, side) + (margin if s > 0.1 else -0.02)
-                if z + pz < floor:
-                    z = floor - pz
-        return x, z, p
+                wanted = max(wanted, floor - pz - z)
+        # the lift follows the wanted one at bounded rates and fades out before the landing
+        held = self._stair_lift[side] if self._stair_lift_of[side] is f else 0.0
+        lift = min(max(wanted, held - STAIR_LIFT_FALL_M_PER_STEP), held + STAIR_LIFT_RISE_M_PER_STEP)
+        self._stair_lift[side], self._stair_lift_of[side] = lift, f
+        return x, z + lift * (1.0 - smooth5((s - STAIR_LIFT_FADE_FROM) / (1.0 - STAIR_LIFT_FADE_FROM))), p
 
     def _sole_gap(self, hip: tuple[float, float], pelvis_pitch: float, hq: float, kq: float, aq: float, side: int) -> float:
         """Smallest height (m) of the heel and ball sole points above the surface for a leg pose."""
