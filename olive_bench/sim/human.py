@@ -417,6 +417,11 @@ def bounded_step(wanted: float, last_len: float) -> float:
     return min(max(wanted, last_len - MAX_STEP_SHORTENING_M), last_len + MAX_STEP_LENGTHENING_M)
 
 
+def bounded_follow(wanted: float, held: float, rise: float, fall: float) -> float:
+    """``wanted``, reached from ``held`` by a change of at most ``rise`` up or ``fall`` down (one step)."""
+    return min(max(wanted, held - fall), held + rise)
+
+
 def smooth5(u: float) -> float:
     """Quintic ease from 0 to 1 on u in [0, 1] (zero slope and curvature at both ends)."""
     u = min(max(u, 0.0), 1.0)
@@ -763,7 +768,7 @@ class GaitPlanner:
                 tries += 1
         # the lift follows the wanted one at bounded rates, so that the set-points do not kink
         held = self._swing_lift[side] if path is self._swing_lift_path[side] else 0.0
-        lift = min(max(float(tries), held - SWING_LIFT_FALL_PER_STEP), held + SWING_LIFT_RISE_PER_STEP)
+        lift = bounded_follow(float(tries), held, SWING_LIFT_RISE_PER_STEP, SWING_LIFT_FALL_PER_STEP)
         self._swing_lift[side], self._swing_lift_path[side] = lift, path
         hq += 0.02 * lift
         kq += 0.04 * lift
@@ -837,7 +842,7 @@ class GaitPlanner:
                 wanted = max(wanted, floor - pz - z)
         # the lift follows the wanted one at bounded rates and fades out before the landing
         held = self._stair_lift[side] if self._stair_lift_of[side] is f else 0.0
-        lift = min(max(wanted, held - STAIR_LIFT_FALL_M_PER_STEP), held + STAIR_LIFT_RISE_M_PER_STEP)
+        lift = bounded_follow(wanted, held, STAIR_LIFT_RISE_M_PER_STEP, STAIR_LIFT_FALL_M_PER_STEP)
         self._stair_lift[side], self._stair_lift_of[side] = lift, f
         return x, z + lift * (1.0 - smooth5((s - STAIR_LIFT_FADE_FROM) / (1.0 - STAIR_LIFT_FADE_FROM))), p
 
