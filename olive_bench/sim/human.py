@@ -157,6 +157,12 @@ STAIR_LIFT_RISE_M_PER_STEP, STAIR_LIFT_FALL_M_PER_STEP = 0.015, 0.008
 """Largest change per control step (m) of a stair swing's clearance lift (``_stair_swing_foot``)."""
 STAIR_LIFT_FADE_FROM = 0.8
 """Fraction of a stair swing from which its clearance lift fades out (quintic, to none at the landing)."""
+STAIR_REACH_SOFT_FROM = 0.95
+"""Fraction of the leg's length beyond which a stair swing's ankle target is eased towards the hip
+(``_within_reach``), so that it nears the inverse kinematics' reach limit (``IK_REACH``) smoothly: where
+the target crossed that limit the knee's set-point kinked, 60 % of the kinks left in stair swings."""
+IK_REACH = 0.9995
+"""Largest hip-to-ankle distance the inverse kinematics puts a leg at, as a fraction of its length."""
 REANCHOR_BLEND_S = 0.3
 """Time constant over which the pelvis reference blends onto a re-anchored plan (s)."""
 EARLY_STRIKE_FROM = 0.8
@@ -859,13 +865,25 @@ class GaitPlanner:
             gap = min(gap, az + pz - self.terrain.height(ax + px, side))
         return gap
 
+    def _within_reach(self, hip: tuple[float, float], ankle: tuple[float, float]) -> tuple[float, float]:
+        """``ankle`` (x, z in m) moved towards ``hip`` so that its distance from it eases (tanh) from
+        ``STAIR_REACH_SOFT_FROM`` to at most ``IK_REACH`` of the leg's length; nearer targets are kept."""
+        leg = self.dims.thigh_m + self.dims.shank_m
+        dx, dz = ankle[0] - hip[0], ankle[1] - hip[1]
+        dist, soft = math.hypot(dx, dz), STAIR_REACH_SOFT_FROM * leg
+        if dist <= soft:
+            return ankle
+        band = (IK_REACH - STAIR_REACH_SOFT_FROM) * leg
+        scale = (soft + band * math.tanh((dist - soft) / band)) / dist
+        return hip[0] + scale * dx, hip[1] + scale * dz
+
     def _ik(self, hip: tuple[float, float], ankle: tuple[float, float], pitch: float, pelvis_pitch: float
             ) -> tuple[float, float, float]:
         """Hip flexion, knee flexion and ankle dorsiflexion (rad) that put the ankle at ``ankle``."""
         lt, ls = self.dims.thigh_m, self.dims.shank_m
         dx, dz = ankle[0] - hip[0], ankle[1] - hip[1]
         dist = math.hypot(dx, dz)
-        dist = min(max(dist, 0.35 * (lt + ls)), 0.9995 * (lt + ls))
+        dist = min(max(dist, 0.35 * (lt + ls)), IK_REACH * (lt + ls))
         leg = math.atan2(dx, -dz)  # forward angle of the hip-ankle line from vertical
         a_t = math.acos(max(-1.0, min(1.0, (lt * lt + dist * dist - ls * ls) / (2 * lt * dist))))
         a_s = math.acos(max(-1.0, min(1.0, (ls * ls + dist * dist - lt * lt) / (2 * ls * dist))))
@@ -1057,7 +1075,7 @@ class GaitPlanner:
                 f, nxt = legs[side]
                 if nxt.mode in _STAIR_MODES:
                     ax, az, p = self._stair_swing_foot(side, f, nxt, phase[side])
-                    q[side] = self._ik(hip, (ax, az), p, pitch_ref)
+                    q[side] = self._ik(hip, self._within_reach(hip, (ax, az)), p, pitch_ref)
                 else:
                     q[side] = self._swing_joints(side, f, nxt, phase[side], hip, pitch_ref)
         prev_q = self._prev_q
