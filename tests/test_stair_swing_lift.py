@@ -1,5 +1,6 @@
 """The stair swing's clearance lift (``GaitPlanner._stair_swing_foot``) changes at bounded rates and is
-gone by the landing, so that a stair swing's set-points do not jump from one control step to the next."""
+gone by the landing, and its ankle target nears the legs' reach limit smoothly (``_within_reach``), so that
+a stair swing's set-points do not jump or kink from one control step to the next."""
 
 import math
 
@@ -31,11 +32,50 @@ def _stair_swing_second_differences(user: str, seconds: float = 30.0) -> list[fl
 
 @pytest.mark.parametrize("user", ["P1", "HeavyTall"])
 def test_a_stair_swing_does_not_jump_between_control_steps(user):
-    # measured on 94ae461: worst 11.0 deg (P1) and 8.9 deg (HeavyTall); with the lift applied in full at
-    # once and stopped at 90 % of the swing (before 94ae461) 27.1 and 30.3 deg
+    # measured on e94a843: worst 8.5 deg (P1) and 6.9 deg (HeavyTall); on 94ae461 (reach clamped hard) 11.0
+    # and 8.9; with the lift applied in full at once and stopped at 90 % of the swing (before 94ae461) 27.1
+    # and 30.3 deg
     d2 = _stair_swing_second_differences(user)
     assert len(d2) > 2000  # the 30 s cover both flights
-    assert max(d2) < 14.0
+    assert max(d2) < 11.0
+
+
+def _planner(user: str = "P1") -> human.GaitPlanner:
+    return ExoSimulator(user, "stairs").planner
+
+
+def test_targets_within_the_soft_reach_are_kept_and_farther_ones_stay_inside_the_limit():
+    planner = _planner()
+    leg = planner.dims.thigh_m + planner.dims.shank_m
+    hip = (0.3, 0.9)
+    near = (hip[0] + 0.2 * leg, hip[1] - 0.9 * leg)  # 0.92 of the leg's length
+    assert planner._within_reach(hip, near) == near
+    for stretch in (0.96, 1.0, 1.1, 2.0):
+        ankle = (hip[0] + 0.6 * stretch * leg, hip[1] - 0.8 * stretch * leg)
+        ax, az = planner._within_reach(hip, ankle)
+        dist = math.hypot(ax - hip[0], az - hip[1]) / leg
+        assert human.STAIR_REACH_SOFT_FROM < dist <= human.IK_REACH + 1e-12
+        assert math.isclose(math.atan2(ax - hip[0], az - hip[1]), math.atan2(0.6, -0.8))  # along the same line
+
+
+def test_the_eased_distance_grows_smoothly_through_the_soft_reach():
+    planner = _planner()
+    leg = planner.dims.thigh_m + planner.dims.shank_m
+    hip = (0.0, 0.0)
+    stretches = np.linspace(0.90, 1.05, 1501)
+    eased = np.array([-planner._within_reach(hip, (0.0, -s * leg))[1] / leg for s in stretches])
+    slope = np.diff(eased) / np.diff(stretches)
+    assert np.all(slope > 0.0)  # monotone: a farther target is never put nearer
+    assert np.max(np.abs(np.diff(slope))) < 0.01  # no corner: the slope changes by < 1 % between 0.1 mm steps
+    assert math.isclose(slope[0], 1.0) and slope[-1] < 0.1
+
+
+def test_with_the_reach_clamped_hard_the_same_swings_kink_more(monkeypatch):
+    # open loop over 30 s, second differences above 4 deg: P1 12 (eased, e94a843), 46 (hard, 94ae461)
+    kinks = sum(d > 4.0 for d in _stair_swing_second_differences("P1"))
+    monkeypatch.setattr(human, "STAIR_REACH_SOFT_FROM", human.IK_REACH - 1e-9)
+    hard = sum(d > 4.0 for d in _stair_swing_second_differences("P1"))
+    assert kinks < 25 < 35 < hard
 
 
 def test_without_the_bounds_the_same_swings_jump(monkeypatch):
