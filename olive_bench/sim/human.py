@@ -155,6 +155,10 @@ SWING_LIFT_RISE_PER_STEP, SWING_LIFT_FALL_PER_STEP = 1.5, 0.75
 set-points do not kink where a sole point passes a riser or a stone (docs/simulator-changes.md)."""
 STAIR_LIFT_RISE_M_PER_STEP, STAIR_LIFT_FALL_M_PER_STEP = 0.015, 0.008
 """Largest change per control step (m) of a stair swing's clearance lift (``_stair_swing_foot``)."""
+STAIR_LIFT_TURN_M_PER_STEP2 = 0.008
+"""Largest decrease per control step of the stair lift's per-step change (m): a rising lift turns to
+falling over several steps (and rises above the wanted one meanwhile), not in one. A falling lift may
+turn to rising at once (``STAIR_LIFT_RISE_M_PER_STEP``), which keeps the foot clear."""
 STAIR_LIFT_FADE_FROM = 0.8
 """Fraction of a stair swing from which its clearance lift fades out (quintic, to none at the landing)."""
 STAIR_REACH_SOFT_FROM = 0.95
@@ -642,6 +646,7 @@ class GaitPlanner:
         self._swing = [None, None]
         self._swing_lift, self._swing_lift_path = [0.0, 0.0], [None, None]
         self._stair_lift, self._stair_lift_of = [0.0, 0.0], [None, None]
+        self._stair_lift_rate = [0.0, 0.0]
         self._landing_due: list[Footfall | None] = [None, None]
         self._last_q = [_ZERO3, _ZERO3]
         self._landing_offset = [_ZERO3, _ZERO3]
@@ -847,9 +852,11 @@ class GaitPlanner:
                 floor = self.terrain.max_height(x + px - 0.02, x + px + 0.02, side) + (margin if s > 0.1 else -0.02)
                 wanted = max(wanted, floor - pz - z)
         # the lift follows the wanted one at bounded rates and fades out before the landing
-        held = self._stair_lift[side] if self._stair_lift_of[side] is f else 0.0
-        lift = bounded_follow(wanted, held, STAIR_LIFT_RISE_M_PER_STEP, STAIR_LIFT_FALL_M_PER_STEP)
-        self._stair_lift[side], self._stair_lift_of[side] = lift, f
+        same = self._stair_lift_of[side] is f
+        held, rate = (self._stair_lift[side], self._stair_lift_rate[side]) if same else (0.0, 0.0)
+        fall = min(STAIR_LIFT_FALL_M_PER_STEP, STAIR_LIFT_TURN_M_PER_STEP2 - rate)
+        lift = max(bounded_follow(wanted, held, STAIR_LIFT_RISE_M_PER_STEP, fall), 0.0)
+        self._stair_lift[side], self._stair_lift_rate[side], self._stair_lift_of[side] = lift, lift - held, f
         return x, z + lift * (1.0 - smooth5((s - STAIR_LIFT_FADE_FROM) / (1.0 - STAIR_LIFT_FADE_FROM))), p
 
     def _sole_gap(self, hip: tuple[float, float], pelvis_pitch: float, hq: float, kq: float, aq: float, side: int) -> float:
