@@ -1,5 +1,5 @@
-"""The stair swing's clearance lift (``GaitPlanner._stair_swing_foot``) changes at bounded rates and is
-gone by the landing, and its ankle target nears the legs' reach limit smoothly (``_within_reach``), so that
+"""The stair swing's clearance lift (``GaitPlanner._stair_swing_foot``) changes at bounded rates, turns
+from rising to falling over several steps, and is gone by the landing, and its ankle target nears the legs' reach limit smoothly (``_within_reach``), so that
 a stair swing's set-points do not jump or kink from one control step to the next."""
 
 import math
@@ -32,12 +32,12 @@ def _stair_swing_second_differences(user: str, seconds: float = 30.0) -> list[fl
 
 @pytest.mark.parametrize("user", ["P1", "HeavyTall"])
 def test_a_stair_swing_does_not_jump_between_control_steps(user):
-    # measured on e94a843: worst 8.5 deg (P1) and 6.9 deg (HeavyTall); on 94ae461 (reach clamped hard) 11.0
-    # and 8.9; with the lift applied in full at once and stopped at 90 % of the swing (before 94ae461) 27.1
-    # and 30.3 deg
+    # measured on 78dbf66: worst 5.7 deg (P1) and 3.7 deg (HeavyTall); on e94a843 (the lift turning in one
+    # step) 8.5 and 6.9; on 94ae461 (reach clamped hard) 11.0 and 8.9; with the lift applied in full at once
+    # and stopped at 90 % of the swing (before 94ae461) 27.1 and 30.3 deg
     d2 = _stair_swing_second_differences(user)
     assert len(d2) > 2000  # the 30 s cover both flights
-    assert max(d2) < 11.0
+    assert max(d2) < 8.0
 
 
 def _planner(user: str = "P1") -> human.GaitPlanner:
@@ -71,15 +71,47 @@ def test_the_eased_distance_grows_smoothly_through_the_soft_reach():
 
 
 def test_with_the_reach_clamped_hard_the_same_swings_kink_more(monkeypatch):
-    # open loop over 30 s, second differences above 4 deg: P1 12 (eased, e94a843), 46 (hard, 94ae461)
+    # open loop over 30 s, second differences above 4 deg, P1: eased 3 (78dbf66; 12 on e94a843, whose lift
+    # turned in one step), clamped hard 41
     kinks = sum(d > 4.0 for d in _stair_swing_second_differences("P1"))
     monkeypatch.setattr(human, "STAIR_REACH_SOFT_FROM", human.IK_REACH - 1e-9)
     hard = sum(d > 4.0 for d in _stair_swing_second_differences("P1"))
-    assert kinks < 25 < 35 < hard
+    assert kinks < 10 < 25 < hard
 
 
 def test_without_the_bounds_the_same_swings_jump(monkeypatch):
     monkeypatch.setattr(human, "STAIR_LIFT_RISE_M_PER_STEP", 10.0)
     monkeypatch.setattr(human, "STAIR_LIFT_FALL_M_PER_STEP", 10.0)
+    monkeypatch.setattr(human, "STAIR_LIFT_TURN_M_PER_STEP2", 100.0)
     monkeypatch.setattr(human, "STAIR_LIFT_FADE_FROM", 1.0 - 1e-9)
     assert max(_stair_swing_second_differences("P1")) > 20.0
+
+
+def _stair_lift_rate_changes(user: str = "P1", seconds: float = 30.0) -> list[float]:
+    """Changes (m per step) of the stair lift's per-step change within each stair swing, planner only."""
+    planner = _planner(user)
+    planner.reset(START_X_M, np.random.default_rng(0))
+    dt = 0.01
+    history: list[list[tuple[object, float]]] = [[], []]
+    for k in range(int(seconds / dt)):
+        planner.targets(k * dt, dt)
+        for side in (0, 1):
+            history[side].append((planner._stair_lift_of[side], planner._stair_lift[side]))
+    out = []
+    for rows in history:
+        for (fa, a), (fb, b), (fc, c) in zip(rows, rows[1:], rows[2:]):
+            if fa is not None and fa is fb is fc:
+                out.append((c - b) - (b - a))
+    return out
+
+
+def test_a_rising_stair_lift_turns_to_falling_over_several_steps():
+    changes = _stair_lift_rate_changes()
+    assert min(changes) >= -human.STAIR_LIFT_TURN_M_PER_STEP2 - 1e-12
+    assert sum(c < -0.5 * human.STAIR_LIFT_TURN_M_PER_STEP2 for c in changes) > 10  # the bound is met, often
+
+
+def test_without_the_turn_bound_the_lift_turns_in_one_step(monkeypatch):
+    monkeypatch.setattr(human, "STAIR_LIFT_TURN_M_PER_STEP2", 1.0)
+    # rising at up to 1.5 cm a step, then falling at 0.8: a change of up to 2.3 cm in one step
+    assert min(_stair_lift_rate_changes()) < -0.015
