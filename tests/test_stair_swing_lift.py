@@ -1,6 +1,7 @@
 """The stair swing's clearance lift (``GaitPlanner._stair_swing_foot``) changes at bounded rates, turns
-from rising to falling over several steps, and is gone by the landing, and its ankle target nears the legs' reach limit smoothly (``_within_reach``), so that
-a stair swing's set-points do not jump or kink from one control step to the next."""
+from rising to falling over several steps and is gone by the landing, and its ankle target nears the
+legs' reach limit smoothly (``_within_reach``), so that a stair swing's set-points do not jump or kink
+from one control step to the next."""
 
 import math
 
