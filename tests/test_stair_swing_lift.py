@@ -15,13 +15,22 @@ from olive_bench.sim.terrain import GAIT_MODES
 _STAIR_MODES = {GAIT_MODES.index("stairs_up"), GAIT_MODES.index("stairs_down")}
 
 
-def _stair_swing_second_differences(user: str, seconds: float = 30.0) -> list[float]:
-    """|second difference| (deg) of the hip and knee set-points over three control steps of a leg in a stair
-    swing, planner only (open loop, 100 Hz) from a reset on the stairs course."""
-    planner = ExoSimulator(user, "stairs").planner
+def _planner(user: str = "P1") -> human.GaitPlanner:
+    return ExoSimulator(user, "stairs").planner
+
+
+def _open_loop(planner: human.GaitPlanner, seconds: float = 30.0):
+    """The planner alone (open loop, 100 Hz) from a reset on the stairs course: its targets, step by step."""
     planner.reset(START_X_M, np.random.default_rng(0))
     dt = 0.01
-    targets = [planner.targets(k * dt, dt) for k in range(int(seconds / dt))]
+    for k in range(int(seconds / dt)):
+        yield planner.targets(k * dt, dt)
+
+
+def _stair_swing_second_differences(user: str, seconds: float = 30.0) -> list[float]:
+    """|second difference| (deg) of the hip and knee set-points over three control steps of a leg in a stair
+    swing, planner only (``_open_loop``)."""
+    targets = list(_open_loop(_planner(user), seconds))
     out = []
     for a, b, c in zip(targets, targets[1:], targets[2:]):
         for side in (0, 1):
@@ -39,10 +48,6 @@ def test_a_stair_swing_does_not_jump_between_control_steps(user):
     d2 = _stair_swing_second_differences(user)
     assert len(d2) > 2000  # the 30 s cover both flights
     assert max(d2) < 8.0
-
-
-def _planner(user: str = "P1") -> human.GaitPlanner:
-    return ExoSimulator(user, "stairs").planner
 
 
 def test_targets_within_the_soft_reach_are_kept_and_farther_ones_stay_inside_the_limit():
@@ -91,11 +96,8 @@ def test_without_the_bounds_the_same_swings_jump(monkeypatch):
 def _stair_lift_rate_changes(user: str = "P1", seconds: float = 30.0) -> list[float]:
     """Changes (m per step) of the stair lift's per-step change within each stair swing, planner only."""
     planner = _planner(user)
-    planner.reset(START_X_M, np.random.default_rng(0))
-    dt = 0.01
     history: list[list[tuple[object, float]]] = [[], []]
-    for k in range(int(seconds / dt)):
-        planner.targets(k * dt, dt)
+    for _ in _open_loop(planner, seconds):
         for side in (0, 1):
             history[side].append((planner._stair_lift_of[side], planner._stair_lift[side]))
     out = []
