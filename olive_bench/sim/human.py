@@ -740,7 +740,8 @@ class GaitPlanner:
         return PELVIS_TILT_RAD + _TRUNK_LEAN_RAD[mode]
 
     def _swing_joints(self, side: int, f: Footfall, nxt: Footfall, phase: float, hip: tuple[float, float],
-                      pelvis_pitch: float) -> tuple[float, float, float]:
+                      pelvis_pitch: float, felt: tuple[tuple[float, float], float] | None = None
+                      ) -> tuple[float, float, float]:
         """Hip, knee and ankle set-points (rad) from pre-swing to landing: a joint-space path in gait phase.
 
         From the stance pose at ``PRESWING_START`` (about the other foot's heel strike) the knee flexes
@@ -749,6 +750,10 @@ class GaitPlanner:
         pose of the next footfall. Wherever a sole point would come closer to the surface than the
         mode's clearance (highest at mid-swing, none from ``_clearance_end``), hip and knee flex further;
         going up a slope they also keep the foot coming down from above (``SLOPE_UP_DESCENT_MPS``).
+
+        The clearance search places the leg on the pelvis the user feels, ``felt`` (hip (x, z) in m and
+        pelvis pitch in rad; the planned ``hip`` and ``pelvis_pitch`` where None): a pelvis that sags or
+        pitches forward below its plan lowers the foot with it, and the leg flexes further to clear.
         """
         path = self._swing[side]
         if path is None or path.start is not f or path.landing is not nxt:
@@ -774,7 +779,8 @@ class GaitPlanner:
         tries = 0
         if lift_off + 0.01 < phase < self._clearance_end - 0.02:
             clearance = path.clearance_m * math.sin(math.pi * (phase - lift_off) / (self._clearance_end - lift_off))
-            while tries < 12 and self._sole_gap(hip, pelvis_pitch, hq + 0.02 * tries, kq + 0.04 * tries, aq,
+            felt_hip, felt_pitch = (hip, pelvis_pitch) if felt is None else felt
+            while tries < 12 and self._sole_gap(felt_hip, felt_pitch, hq + 0.02 * tries, kq + 0.04 * tries, aq,
                                                  side) < clearance:
                 tries += 1
         # the lift follows the wanted one at bounded rates, so that the set-points do not kink
@@ -968,7 +974,8 @@ class GaitPlanner:
     def targets(self, t: float, dt: float, dt_real: float | None = None,
                 actual_ankle_x: Sequence[float] | None = None,
                 foot_loads: Sequence[float] | None = None,
-                foot_contact_z: Sequence[float] | None = None) -> GaitTargets:
+                foot_contact_z: Sequence[float] | None = None,
+                actual_pelvis: Sequence[float] | None = None) -> GaitTargets:
         """Set-points for gait-clock time ``t + dt`` (s), and the gait events between ``t`` and ``t + dt``.
 
         The gait clock may run faster or slower than real time (``dt`` against ``dt_real``, the real
@@ -980,7 +987,11 @@ class GaitPlanner:
         that is not yet loaded at its planned strike is re-anchored when it is (``LATE_LANDING_UNTIL``).
         ``foot_contact_z`` (2,) (m), the height at which each foot touches the ground (NaN where it does
         not): a descending foot re-anchored onto the tread above only if it stands there
-        (``REANCHOR_CONTACT_TOLERANCE_M``).
+        (``REANCHOR_CONTACT_TOLERANCE_M``). ``actual_pelvis`` (3,), the pelvis's forward position and height
+        (m) and pitch (rad) at the start of the period: a joint-space swing clears the ground from the lower
+        of the planned and the actual pelvis height and the more forward of the two pitches
+        (``_swing_joints``), so that a pelvis sagging below its plan does not put the swing foot on the
+        ground; one above its plan is not counted on.
 
         Per-leg values are Python floats until the returned ``GaitTargets`` is built: this runs every
         control step, and scalar arithmetic on two legs is much cheaper than NumPy calls on (2,) arrays.
@@ -1071,6 +1082,8 @@ class GaitPlanner:
         self._pitch += (1.0 - math.exp(-dt_real / PITCH_TIME_CONSTANT_S)) * (target_pitch - self._pitch)
         pitch_ref = self._pitch
         hip = (x_ref, self._z_ref)
+        felt = None if actual_pelvis is None else ((x_ref, min(self._z_ref, actual_pelvis[1])),
+                                                   max(pitch_ref, actual_pelvis[2]))
         q: list[tuple[float, float, float]] = [_ZERO3, _ZERO3]
         for side in (0, 1):
             ft = feet[side]
@@ -1084,7 +1097,7 @@ class GaitPlanner:
                     ax, az, p = self._stair_swing_foot(side, f, nxt, phase[side])
                     q[side] = self._ik(hip, self._within_reach(hip, (ax, az)), p, pitch_ref)
                 else:
-                    q[side] = self._swing_joints(side, f, nxt, phase[side], hip, pitch_ref)
+                    q[side] = self._swing_joints(side, f, nxt, phase[side], hip, pitch_ref, felt)
         prev_q = self._prev_q
         if prev_q is not None:  # the rates are only worked out when a swing starts (_last_rates)
             self._rate_source = (q, prev_q, dt)

@@ -383,7 +383,9 @@ class ExoSimulator:
         xpos = d.xpos
         ankles_x = [float(xpos[b, 0]) for b in self._foot_bodies]
         loads, contact_z = self._foot_loads.loads_and_heights(d)
-        tg = self.planner.targets(self.clock, CONTROL_PERIOD_S * warp, CONTROL_PERIOD_S, ankles_x, loads, contact_z)
+        pelvis = [qpos[i] for i in self._qpos_root]
+        tg = self.planner.targets(self.clock, CONTROL_PERIOD_S * warp, CONTROL_PERIOD_S, ankles_x, loads, contact_z,
+                                  pelvis)
         self.clock += CONTROL_PERIOD_S * warp
         clear = self._pace_ground[self.terrain.sample_at(float(qpos[self._qpos_x]))]
         self._keep_pace(float(d.qvel[self._dof_x]), level=max(tg.mode) == 0 and clear)
@@ -392,7 +394,6 @@ class ExoSimulator:
         stance_modes = [mode for mode, st in zip(modes, tg.stance) if st]
         m_now = max(stance_modes) if stance_modes else 0
         joints = [[qpos[i] for i in row] for row in self._qpos_leg]
-        pelvis = [qpos[i] for i in self._qpos_root]
         push = float(self.memory.push[m_now]) + (self.memory.pace_push if m_now == 0 else 0.0)
         support = self.planner.support_torques(tg, joints, pelvis, push, float(self.memory.lift[m_now]))
         learned = self.memory.feedforward(modes, phases)
