@@ -740,7 +740,7 @@ class GaitPlanner:
         return PELVIS_TILT_RAD + _TRUNK_LEAN_RAD[mode]
 
     def _swing_joints(self, side: int, f: Footfall, nxt: Footfall, phase: float, hip: tuple[float, float],
-                      pelvis_pitch: float, felt: tuple[tuple[float, float], float] | None = None
+                      pelvis_pitch: float, felt_hip: tuple[float, float], felt_pitch: float
                       ) -> tuple[float, float, float]:
         """Hip, knee and ankle set-points (rad) from pre-swing to landing: a joint-space path in gait phase.
 
@@ -751,9 +751,9 @@ class GaitPlanner:
         mode's clearance (highest at mid-swing, none from ``_clearance_end``), hip and knee flex further;
         going up a slope they also keep the foot coming down from above (``SLOPE_UP_DESCENT_MPS``).
 
-        The clearance search places the leg on the pelvis the user feels, ``felt`` (hip (x, z) in m and
-        pelvis pitch in rad; the planned ``hip`` and ``pelvis_pitch`` where None): a pelvis that sags or
-        pitches forward below its plan lowers the foot with it, and the leg flexes further to clear.
+        The clearance search places the leg on the pelvis the user feels, ``felt_hip`` (x, z in m) and
+        ``felt_pitch`` (rad), not on the planned ``hip`` and ``pelvis_pitch``: a pelvis that sags or pitches
+        forward below its plan lowers the foot with it, and the leg flexes further to clear.
         """
         path = self._swing[side]
         if path is None or path.start is not f or path.landing is not nxt:
@@ -779,7 +779,6 @@ class GaitPlanner:
         tries = 0
         if lift_off + 0.01 < phase < self._clearance_end - 0.02:
             clearance = path.clearance_m * math.sin(math.pi * (phase - lift_off) / (self._clearance_end - lift_off))
-            felt_hip, felt_pitch = (hip, pelvis_pitch) if felt is None else felt
             while tries < 12 and self._sole_gap(felt_hip, felt_pitch, hq + 0.02 * tries, kq + 0.04 * tries, aq,
                                                  side) < clearance:
                 tries += 1
@@ -1082,8 +1081,8 @@ class GaitPlanner:
         self._pitch += (1.0 - math.exp(-dt_real / PITCH_TIME_CONSTANT_S)) * (target_pitch - self._pitch)
         pitch_ref = self._pitch
         hip = (x_ref, self._z_ref)
-        felt = None if actual_pelvis is None else ((x_ref, min(self._z_ref, actual_pelvis[1])),
-                                                   max(pitch_ref, actual_pelvis[2]))
+        felt_hip, felt_pitch = (hip, pitch_ref) if actual_pelvis is None else (
+            (x_ref, min(self._z_ref, actual_pelvis[1])), max(pitch_ref, actual_pelvis[2]))
         q: list[tuple[float, float, float]] = [_ZERO3, _ZERO3]
         for side in (0, 1):
             ft = feet[side]
@@ -1097,7 +1096,7 @@ class GaitPlanner:
                     ax, az, p = self._stair_swing_foot(side, f, nxt, phase[side])
                     q[side] = self._ik(hip, self._within_reach(hip, (ax, az)), p, pitch_ref)
                 else:
-                    q[side] = self._swing_joints(side, f, nxt, phase[side], hip, pitch_ref, felt)
+                    q[side] = self._swing_joints(side, f, nxt, phase[side], hip, pitch_ref, felt_hip, felt_pitch)
         prev_q = self._prev_q
         if prev_q is not None:  # the rates are only worked out when a swing starts (_last_rates)
             self._rate_source = (q, prev_q, dt)
