@@ -989,8 +989,8 @@ class GaitPlanner:
         (``REANCHOR_CONTACT_TOLERANCE_M``). ``actual_pelvis`` (3,), the pelvis's forward position and height
         (m) and pitch (rad) at the start of the period: a joint-space swing clears the ground from the lower
         of the planned and the actual pelvis height and the more forward of the two pitches
-        (``_swing_joints``), so that a pelvis sagging below its plan does not put the swing foot on the
-        ground; one above its plan is not counted on.
+        (``_swing_joints``; the forward position stays the planned one), so that a pelvis sagging below its
+        plan does not put the swing foot on the ground; one above its plan is not counted on.
 
         Per-leg values are Python floats until the returned ``GaitTargets`` is built: this runs every
         control step, and scalar arithmetic on two legs is much cheaper than NumPy calls on (2,) arrays.
