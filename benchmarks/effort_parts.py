@@ -94,7 +94,7 @@ def part_rate(model: EffortModel, period: tuple[np.ndarray, ...], mask: np.ndarr
     scratch.reference_activation = None  # no fatigue accrues on the scratch copy
     m = np.broadcast_to(mask, tau.shape)
     w = np.zeros_like(omega) if heat_only else omega * m
-    rate, _, _ = scratch._joint_terms(tau * m, tau_servo * m, w, 0.01)
+    rate, _, _, _ = scratch._joint_terms(tau * m, tau_servo * m, w, 0.01)
     return rate - BASAL_W_PER_KG
 
 

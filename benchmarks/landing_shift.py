@@ -33,6 +33,7 @@ import dataclasses
 import json
 import sys
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -41,6 +42,7 @@ from guide_catch import comma_names  # noqa: E402  (chooses the GL backend befor
 
 import numpy as np  # noqa: E402
 
+from olive_bench.sim.human import Footfall  # noqa: E402
 from olive_bench.sim.model import GRAVITY_MPS2  # noqa: E402
 from olive_bench.sim.physiology import BASAL_W_PER_KG  # noqa: E402
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator  # noqa: E402
@@ -97,14 +99,17 @@ def moved_footfalls(before: list[tuple[object, float]], footfalls: list, lap_m: 
     return moved
 
 
-def walk(user: str, terrain: str, swing_timing: float | None, seconds: float, settle: float, seed: int) -> Walk:
-    """One zero-torque walk; ``swing_timing`` None keeps the user's own."""
+def walk(user: str, terrain: str, swing_timing: float | None, seconds: float, settle: float, seed: int,
+         reanchor_observer: Callable[[Footfall, Footfall, float], None] | None = None) -> Walk:
+    """One zero-torque walk; ``swing_timing`` None keeps the user's own; ``reanchor_observer`` goes to the
+    planner (``GaitPlanner.reanchor_observer``)."""
     spec = load_user(user)
     if swing_timing is not None:
         spec = dataclasses.replace(spec, gait=dataclasses.replace(spec.gait, swing_timing=swing_timing))
     sim = ExoSimulator(spec, terrain)
     out = sim.reset(np.random.default_rng(seed))
     planner = sim.planner
+    planner.reanchor_observer = reanchor_observer
     n, first = round(seconds / CONTROL_PERIOD_S), round(settle / CONTROL_PERIOD_S)
     net = np.empty(n - first)
     guide_z = np.empty(n - first)

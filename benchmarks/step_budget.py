@@ -13,10 +13,18 @@ untimed steps, and then measures in two ways, ``--rounds`` times each, keeping t
   ``env.step`` spends outside ``ExoSimulator.step`` and the environment's own parts (argument
   checks, the stall detector, Gymnasium's wrappers).
 
-It then states the budget: a real-time factor ``R`` allows ``10 ms / R`` per control step. The
-physics (``ExoSimulator._physics_period``: the ten 1 ms MuJoCo steps and the copy of their sensor
-samples) takes what it takes, so everything else must fit into what is left. The targets are those of
-``env_speed.py`` (flat ground 50x, cobblestones 20x). A measurement, not a test: nothing is asserted.
+The parts are timed on the Python sources of the simulator's modules (``OLIVE_BENCH_NATIVE=python``,
+which this script sets): where the install compiled them with mypyc (``olive_bench/sim/native.py``),
+compiled code calls its own methods directly, and no timer wrapped around them from Python would see
+those calls. So the script also times the step as installed, uninstrumented, in a child process that
+makes the installed choice (``compiled``: the mypyc-compiled modules; ``python`` where they are not
+built), the same way.
+
+It then states the budget for the step as installed: a real-time factor ``R`` allows ``10 ms / R`` per
+control step. The physics (``ExoSimulator._physics_period``: the ten 1 ms MuJoCo steps and the copy of
+their sensor samples) takes what it takes, so everything else must fit into what is left. The targets
+are those of ``env_speed.py`` (flat ground 50x, cobblestones 20x). A measurement, not a test: nothing is
+asserted.
 
     python benchmarks/step_budget.py                      # flat and uneven, P1
     python benchmarks/step_budget.py --terrains stairs --steps 5000
@@ -26,10 +34,20 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
 import sys
 import time
 from pathlib import Path
 
+# the child that times the step as installed (``installed_step_us``) keeps the installed choice; this
+# process times the parts, which needs the Python sources (read when olive_bench.sim is first imported)
+INSTALLED_FLAG = "--installed-step"
+if INSTALLED_FLAG not in sys.argv:
+    if os.environ.get("OLIVE_BENCH_NATIVE", "auto") not in ("", "auto", "python"):
+        sys.exit("step_budget.py times the parts of a step on the Python sources (it sets OLIVE_BENCH_NATIVE=python) "
+                 "and the step as installed in a child process; unset OLIVE_BENCH_NATIVE to run it")
+    os.environ["OLIVE_BENCH_NATIVE"] = "python"
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 # isort: off
 # env_speed limits BLAS to one thread and pins the process to one CPU when imported: import it before numpy
@@ -44,6 +62,7 @@ from olive_bench.envs.registration import env_id
 from olive_bench.sim.gait_events import FootLoads
 from olive_bench.sim.human import GaitPlanner, MotorMemory
 from olive_bench.sim.kernels import KERNEL_BACKEND
+from olive_bench.sim.native import NATIVE_BACKEND
 from olive_bench.sim.physiology import EffortModel
 from olive_bench.sim.sensors import DeviceSensors, EmgSynthesizer
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
@@ -117,14 +136,35 @@ def run_steps(env: gym.Env, action: np.ndarray, steps: int) -> float:
     return time.perf_counter() - t0
 
 
-def measure(terrain: str, user: str, steps: int, warmup: int, rounds: int) -> dict:
-    """Per-step wall time (us) of the whole step and of each part, for one terrain."""
+def plain_step_us(terrain: str, user: str, steps: int, warmup: int, rounds: int) -> tuple[gym.Env, float]:
+    """A fresh environment after ``warmup`` steps and the fastest of ``rounds`` uninstrumented rounds of
+    ``steps`` steps (us per step)."""
     # Gymnasium's wrappers stay in place (they are part of the cost); only the time limit is lifted
     env = gym.make(env_id(terrain, user), max_episode_steps=warmup + 2 * rounds * steps + 1)
     env.reset(seed=0)
     action = np.zeros(2, dtype=np.float32)
     run_steps(env, action, warmup)
-    plain_us = 1e6 * min(run_steps(env, action, steps) for _ in range(rounds)) / steps
+    return env, 1e6 * min(run_steps(env, action, steps) for _ in range(rounds)) / steps
+
+
+def installed_step_us(terrain: str, user: str, steps: int, warmup: int, rounds: int) -> dict:
+    """``plain_step_us`` in a child process that makes the installed choice of compiled or Python modules:
+    ``{"us": ..., "native": "compiled" or "python"}``."""
+    env = {k: v for k, v in os.environ.items() if k != "OLIVE_BENCH_NATIVE"}
+    args = [sys.executable, __file__, INSTALLED_FLAG, "--terrains", terrain, "--user", user, "--steps", str(steps),
+            "--warmup", str(warmup), "--rounds", str(rounds)]
+    done = subprocess.run(args, env=env, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"timing the installed step failed:\n{done.stderr.strip()}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def measure(terrain: str, user: str, steps: int, warmup: int, rounds: int) -> dict:
+    """Per-step wall time (us) of the whole step and of each part, for one terrain (the parts on the
+    Python sources), and of the step as installed."""
+    installed = installed_step_us(terrain, user, steps, warmup, rounds)
+    env, plain_us = plain_step_us(terrain, user, steps, warmup, rounds)
+    action = np.zeros(2, dtype=np.float32)
 
     timers = Timers()
     for label, cls, names in PARTS_IN_SIMULATOR + PARTS_IN_ENV:
@@ -150,13 +190,15 @@ def measure(terrain: str, user: str, steps: int, warmup: int, rounds: int) -> di
     parts.update(env_parts)
     parts[ENV_LAYER] = us["env step"] - us["simulator step"] - sum(env_parts.values())
     return {"terrain": terrain, "user": user, "steps": steps, "rounds": rounds,
+            "installed_us": installed["us"], "installed_native": installed["native"],
             "uninstrumented_us": plain_us, "instrumented_us": us["env step"], "parts_us": parts}
 
 
 def budget_lines(result: dict) -> list[str]:
-    """The speed target's budget for this terrain, where the project sets one."""
+    """The speed target's budget for this terrain, where the project sets one: for the step as installed
+    (``installed_us``), else the uninstrumented step of this process."""
     target = TARGETS_RTF.get(result["terrain"])
-    plain, physics = result["uninstrumented_us"], result["parts_us"][PHYSICS]
+    plain, physics = result.get("installed_us", result["uninstrumented_us"]), result["parts_us"][PHYSICS]
     rest_now = plain - physics
     lines = [(f"  real-time factor now {CONTROL_PERIOD_S * 1e6 / plain:.1f}x; physics alone "
               f"{CONTROL_PERIOD_S * 1e6 / physics:.1f}x; everything but the physics {rest_now:.0f} us per step")]
@@ -176,8 +218,9 @@ def budget_lines(result: dict) -> list[str]:
 def report(result: dict) -> str:
     total = result["instrumented_us"]
     out = [(f"{result['terrain']} ({result['user']}, zero torque, fastest of {result['rounds']} rounds of "
-            f"{result['steps']} steps): {result['uninstrumented_us']:.0f} us per env.step "
-            f"({total:.0f} us with the timers)")]
+            f"{result['steps']} steps): {result['installed_us']:.0f} us per env.step as installed (simulator "
+            f"modules: {result['installed_native']}); the parts, on the Python sources: "
+            f"{result['uninstrumented_us']:.0f} us per step, {total:.0f} us with the timers")]
     for label, value in sorted(result["parts_us"].items(), key=lambda kv: -kv[1]):
         out.append(f"  {label:44s} {value:7.1f} us  {100 * value / total:5.1f} %")
     return "\n".join(out + budget_lines(result))
@@ -193,19 +236,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--warmup", type=int, default=300, help="untimed steps first (default: 300)")
     parser.add_argument("--rounds", type=int, default=3, help="rounds per measurement; the fastest counts (default: 3)")
     parser.add_argument("--json", metavar="PATH", help="also write the results as JSON to PATH")
+    parser.add_argument(INSTALLED_FLAG, action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     for name in ("steps", "rounds"):
         if getattr(args, name) < 1:
             parser.error(f"--{name} must be at least 1, got {getattr(args, name)}")
     if args.warmup < 0:
         parser.error(f"--warmup must not be negative, got {args.warmup}")
+    if args.installed_step:  # the child of installed_step_us
+        env, us = plain_step_us(args.terrains[0], args.user, args.steps, args.warmup, args.rounds)
+        env.close()
+        print(json.dumps({"us": us, "native": NATIVE_BACKEND}))
+        return 0
     print(f"kernels: {KERNEL_BACKEND}")
     results = []
     for terrain in args.terrains:
         results.append(measure(terrain, args.user, args.steps, args.warmup, args.rounds))
         print(report(results[-1]), flush=True)
     if args.json:
-        meta = {"command": " ".join(getattr(sys, "orig_argv", sys.argv)), "kernels": KERNEL_BACKEND}
+        meta = {"command": " ".join(getattr(sys, "orig_argv", sys.argv)), "kernels": KERNEL_BACKEND,
+                "parts_on": "python sources"}
         Path(args.json).write_text(json.dumps({"meta": meta, "results": results}, indent=2) + "\n")
         print(f"written to {args.json}")
     return 0

@@ -39,7 +39,7 @@ choose_gl_backend()
 import numpy as np
 
 from olive_bench.sim.gait_events import CONTACT_THRESHOLD_N, landing_steps, landings_and_relifts
-from olive_bench.sim.human import GAIT_MODES
+from olive_bench.sim.human import GAIT_MODES, Footfall
 from olive_bench.sim.model import GRAVITY_MPS2
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
 from olive_bench.specs import terrain_names, user_names
@@ -106,16 +106,11 @@ def measure(user: str, terrain: str, seconds: float, seed: int) -> dict:
     sim.reset(np.random.default_rng(seed))
     planner = sim.planner
     landings: list[tuple[int, float, float]] = []  # (gait mode, actual - planned ankle x (m), rise (m))
-    reanchor = planner._reanchor
 
-    def recording(i: int, actual_ankle_x: float, phase: float, *contact_z: float) -> None:
-        f = planner.footfalls[i]
-        planned_x = planner._stance_foot(f, phase, f.side)[0]
-        mode, z = f.mode, f.z
-        reanchor(i, actual_ankle_x, phase, *contact_z)
-        landings.append((mode, actual_ankle_x - planned_x, planner.footfalls[i].z - z))
+    def recording(planned: Footfall, now: Footfall, landed_dx: float) -> None:
+        landings.append((planned.mode, landed_dx, now.z - planned.z))
 
-    planner._reanchor = recording  # this planner only
+    planner.reanchor_observer = recording
     mass = float(sim.user.mass_kg)
     n = round(seconds / CONTROL_PERIOD_S)
     hip, metabolic, guide_z = np.empty((n, 2)), np.empty(n), np.empty(n)

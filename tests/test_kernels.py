@@ -66,6 +66,8 @@ def test_effort_kernel_matches_the_reference() -> None:
         _close(fast[0], slow[0])
         _close(fast[1], slow[1])
         _close(fast[2], slow[2])
+        _close(fast[3], slow[3])
+        _close(fast[3], float(np.sum(tau * omega)))
         _close(models[0].fatigue, models[1].fatigue)
         _close(models[0].mean_activation, models[1].mean_activation)
     assert models[0].mean_activation > 0.0

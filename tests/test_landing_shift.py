@@ -29,20 +29,16 @@ def test_a_lap_moves_no_footfall_and_new_footfalls_are_not_shifts():
     assert landing_shift.moved_footfalls(before, now, 0.0) == [pytest.approx(-lap), pytest.approx(0.04 - lap)]
 
 
-def test_the_shifts_found_are_the_planners_own_re_anchorings(monkeypatch):
-    """Over a real walk (P6, 16 s), the shifts read from outside the planner are the ones
-    ``GaitPlanner._reanchor`` made after the settling time, one for one and in order."""
+def test_the_shifts_found_are_the_planners_own_re_anchorings():
+    """Over a real walk (P6, 16 s), the shifts read from outside the planner are the ones the planner
+    made (``GaitPlanner.reanchor_observer``) after the settling time, one for one and in order."""
     made: list[float] = []
-    original = human.GaitPlanner._reanchor
 
-    def recording(self, i, actual_ankle_x, phase, *contact_z):
-        x0 = self.footfalls[i].x
-        original(self, i, actual_ankle_x, phase, *contact_z)
-        if self.footfalls[i].x != x0:
-            made.append(self.footfalls[i].x - x0)
+    def recording(planned: human.Footfall, now: human.Footfall, landed_dx: float) -> None:
+        if now.x != planned.x:
+            made.append(now.x - planned.x)
 
-    monkeypatch.setattr(human.GaitPlanner, "_reanchor", recording)
-    w = landing_shift.walk("P6", "flat", None, seconds=16.0, settle=4.0, seed=0)
+    w = landing_shift.walk("P6", "flat", None, seconds=16.0, settle=4.0, seed=0, reanchor_observer=recording)
     assert w.falls == 0 and 18 <= w.footfalls <= 30  # about 114 steps a minute, for 12 s
     assert 5 <= len(w.shifts_m) <= w.footfalls  # many footfalls move by a centimetre or more; none twice
     assert len(made) > len(w.shifts_m)  # some re-anchored in the first 4 s, which are left out

@@ -22,10 +22,13 @@ from olive_bench.sim.simulator import CONTROL_PERIOD_S, GUIDE_SCALE_LEVEL, LEVEL
 BINS = 50
 
 
-def walk(user: str, terrain: str, seconds: float, policy=None, seed: int = 0) -> dict[str, np.ndarray]:
-    """Roll the simulator; ``policy(out) -> command`` (fraction of the limit), zero torque by default."""
+def walk(user: str, terrain: str, seconds: float, policy=None, seed: int = 0,
+         reanchor_observer=None) -> dict[str, np.ndarray]:
+    """Roll the simulator; ``policy(out) -> command`` (fraction of the limit), zero torque by default;
+    ``reanchor_observer``: the planner's (``GaitPlanner.reanchor_observer``), None for none."""
     sim = ExoSimulator(user, terrain)
     out = sim.reset(np.random.default_rng(seed))
+    sim.planner.reanchor_observer = reanchor_observer
     rows: dict[str, list] = {k: [] for k in ("met", "hip_tau", "hip_q", "phase", "guide", "emg", "fall", "x", "exo",
                                               "terrain")}
     for _ in range(int(seconds / 0.01)):
@@ -103,20 +106,14 @@ def test_guide_pitch_servo_is_full_on_slopes_and_a_tenth_on_level_ground() -> No
     of level walking (``LEVEL_SETTLE_S``)."""
     sim = ExoSimulator("P1", "slope")
     sim.reset(np.random.default_rng(0))
-    planner_targets = sim.planner.targets
     modes: list[int] = []
-
-    def targets(*args, **kwargs):
-        tg = planner_targets(*args, **kwargs)
-        modes.append(max(tg.mode))
-        return tg
-
-    sim.planner.targets = targets  # type: ignore[method-assign]
     pitch_act, full = int(sim.h.act_guide[2]), float(sim.gains.guide_kp[2])
     scale, level_for = [], []
     run = LEVEL_SETTLE_S  # the session starts as if settled on level ground
     for _ in range(2000):
         sim.step(np.zeros(2))
+        assert sim.last_targets is not None
+        modes.append(max(sim.last_targets.mode))
         scale.append(round(float(sim.model.actuator_gainprm[pitch_act, 0]) / full, 9))
         level_for.append(run)
         run = run + CONTROL_PERIOD_S if modes[-1] == 0 else 0.0
@@ -250,7 +247,7 @@ def test_p1_climbs_the_course_stairs_under_adversarial_torque() -> None:
 
 
 @pytest.mark.parametrize("user", ["P1", "P4"])
-def test_a_foot_going_down_stairs_lands_on_its_own_tread(monkeypatch, user: str) -> None:
+def test_a_foot_going_down_stairs_lands_on_its_own_tread(user: str) -> None:
     """Going down, the swing foot is carried forward and down onto its tread (``DESCENT_CARRY_UNTIL``)
     and re-anchored where it lands (``LATE_LANDING_UNTIL``). Before, P1's foot was re-anchored at the
     planned strike while still in the air, about 10 cm behind its foothold, and 24 of 27 descending
@@ -262,16 +259,11 @@ def test_a_foot_going_down_stairs_lands_on_its_own_tread(monkeypatch, user: str)
     from olive_bench.sim import human
 
     moves: list[tuple[int, float]] = []
-    reanchor = human.GaitPlanner._reanchor
 
-    def recording(self, i, actual_ankle_x, phase, *contact_z):
-        f = self.footfalls[i]
-        mode, z = f.mode, f.z
-        reanchor(self, i, actual_ankle_x, phase, *contact_z)
-        moves.append((mode, self.footfalls[i].z - z))
+    def recording(planned: human.Footfall, now: human.Footfall, landed_dx: float) -> None:
+        moves.append((planned.mode, now.z - planned.z))
 
-    monkeypatch.setattr(human.GaitPlanner, "_reanchor", recording)
-    run = walk(user, "stairs", 25.0)
+    run = walk(user, "stairs", 25.0, reanchor_observer=recording)
     down = [dz for mode, dz in moves if mode == human.GAIT_MODES.index("stairs_down")]
     assert len(down) >= 8  # the descent starts after about 10 s
     assert max(down) < 0.05  # never one tread (0.17 m) up

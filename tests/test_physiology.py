@@ -121,13 +121,13 @@ def test_net_positive_work_costs_muscle_efficiency_in_all() -> None:
     periods = int(6 * NET_WORK_FILTER_S / 0.01)
     for _ in range(periods):
         rate, _, _ = model.step(*knee_power(p_w), 0.01)
-        joint, _, _ = joint_only._joint_terms(*knee_power(p_w), 0.01)
+        joint, _, _, _ = joint_only._joint_terms(*knee_power(p_w), 0.01)
     expected = (1.0 - METABOLIC_SCALE) * p_w / NET_WORK_EFFICIENCY / MASS_KG
     assert rate - joint == pytest.approx(expected, rel=0.01)  # 1 - exp(-6) of the way there
     assert model.net_power_w == pytest.approx(p_w, rel=0.01)
     for _ in range(periods):
         rate, _, _ = model.step(*knee_power(-p_w), 0.01)
-        joint, _, _ = joint_only._joint_terms(*knee_power(-p_w), 0.01)
+        joint, _, _, _ = joint_only._joint_terms(*knee_power(-p_w), 0.01)
     assert rate == pytest.approx(joint)
     model.reset()
     assert model.net_power_w == 0.0
@@ -143,7 +143,7 @@ def test_only_net_power_above_the_level_walking_reference_costs_extra() -> None:
         model.reset()
         for _ in range(int(8 * NET_WORK_FILTER_S / 0.01)):
             rate, _, _ = model.step(*knee_power(power), 0.01)
-        joint, _, _ = EffortModel(MASS_KG, (1.0, 1.0), 0.0, "male")._joint_terms(*knee_power(power), 0.01)
+        joint, _, _, _ = EffortModel(MASS_KG, (1.0, 1.0), 0.0, "male")._joint_terms(*knee_power(power), 0.01)
         expected = (1.0 - METABOLIC_SCALE) * extra_w / NET_WORK_EFFICIENCY / MASS_KG
         assert rate - joint == pytest.approx(expected, rel=0.01, abs=1e-3)
 

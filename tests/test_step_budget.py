@@ -17,8 +17,10 @@ watched += [(sb.ExoSimulator, "step"), (sb.HipExoEnv, "step")]
 before = {(c.__name__, n): c.__dict__[n] for c, n in watched}
 r = sb.measure("flat", "P1", steps=40, warmup=5, rounds=1)
 restored = all(c.__dict__[n] is before[(c.__name__, n)] for c, n in watched)
+from olive_bench.sim.native import NATIVE_BACKEND, compiled_status
 print(json.dumps({"parts": r["parts_us"], "instrumented": r["instrumented_us"], "plain": r["uninstrumented_us"],
-                  "restored": restored}))
+                  "restored": restored, "native_here": NATIVE_BACKEND, "installed": r["installed_us"],
+                  "installed_native": r["installed_native"], "compiled_current": compiled_status() == "current"}))
 """
 
 BUDGET_PROBE = """
@@ -44,6 +46,10 @@ def test_the_parts_are_exclusive_and_the_methods_are_restored(run_python) -> Non
     assert parts["physics (10 mj_step + sensor copy)"] == max(parts.values())
     assert got["plain"] > 0.0
     assert got["restored"]
+    # the parts are timed on the Python sources; the step as installed in a child, compiled where built
+    assert got["native_here"] == "python"
+    assert got["installed"] > 0.0
+    assert got["installed_native"] == ("compiled" if got["compiled_current"] else "python")
 
 
 def test_the_budget_says_what_is_left_met_or_impossible(run_python) -> None:

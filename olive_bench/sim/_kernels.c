@@ -144,7 +144,8 @@ static double pairwise_sum(const double *a, Py_ssize_t n) {
 
 /* effort(tau, tau_servo, omega, capacity_flexing, capacity_extending, fatigue, muscle_kg,
  *        inv_eta_positive, capacity_share, cocontraction_gain, max_activation, mean_net, mean_cc)
- *   -> (cubes @ muscle_kg, positive power / eta+, summed negative power, side 0 mean, side 1 mean)
+ *   -> (cubes @ muscle_kg, positive power / eta+, summed negative power, side 0 mean, side 1 mean,
+ *       summed power)
  *
  * tau, tau_servo, omega: (n, 2, 3) Nm, Nm, rad/s; capacities (2, 3) Nm; fatigue (2,); muscle_kg and
  * inv_eta_positive (3,); mean_net and mean_cc (2, 3) outputs (mean agonist and co-contraction
@@ -187,7 +188,7 @@ static PyObject *effort(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         }
     }
     double cubes[3], pos[3], sum_a[2][3], sum_net[2][3];
-    double negative_terms[64 * 6];
+    double negative_terms[64 * 6], power_terms[64 * 6];
     for (Py_ssize_t i = 0; i < n; i++) {
         for (int s = 0; s < 2; s++) {
             for (int j = 0; j < 3; j++) {
@@ -204,6 +205,7 @@ static PyObject *effort(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                 double p_pos = (p >= 0.0 || isnan(p)) ? p : 0.0;
                 double p_neg = (p <= 0.0 || isnan(p)) ? p : 0.0;
                 negative_terms[(i * 2 + s) * 3 + j] = p_neg;
+                power_terms[(i * 2 + s) * 3 + j] = p;
                 if (i == 0 && s == 0) {
                     cubes[j] = cube;
                     pos[j] = p_pos;
@@ -224,6 +226,7 @@ static PyObject *effort(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     double heat_dot = (cubes[0] * AT1(a[6], 0) + cubes[1] * AT1(a[6], 1)) + cubes[2] * AT1(a[6], 2);
     double positive = (pos[0] * AT1(a[7], 0) + pos[1] * AT1(a[7], 1)) + pos[2] * AT1(a[7], 2);
     double negative = pairwise_sum(negative_terms, n * 6);
+    double net = pairwise_sum(power_terms, n * 6); /* np.add.reduce(tau * omega, axis=None) */
     double side[2];
     for (int s = 0; s < 2; s++) {
         double m[3];
@@ -236,7 +239,7 @@ static PyObject *effort(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
         side[s] = ((m[0] + m[1]) + m[2]) / 3;
     }
     release(a, 10);
-    return Py_BuildValue("(ddddd)", heat_dot, positive, negative, side[0], side[1]);
+    return Py_BuildValue("(dddddd)", heat_dot, positive, negative, side[0], side[1], net);
 }
 
 /* ------------------------------------------------------------------ sensors */

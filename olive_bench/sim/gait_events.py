@@ -22,6 +22,7 @@ from itertools import pairwise
 
 import mujoco
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 CONTACT_THRESHOLD_N = 20.0
 """Normal force (N) above which a foot counts as loaded. Force-plate event detection uses thresholds
@@ -35,6 +36,7 @@ and the course rebounds reach 0.29 s and swings can be as short as 0.30 s, so th
 cleanly separates the two."""
 
 
+@mypyc_attr(serializable=True)
 class FootLoads:
     """Sum of the normal contact forces (N) on each foot's geoms, left then right; with
     ``loads_and_heights``, also where each foot touches the ground."""
@@ -68,8 +70,8 @@ class FootLoads:
                 fn = float(f[0])
                 load[side] += fn
                 moment[side] += fn * heights_all[i]
-        heights = tuple(m / w if w > 0.0 else math.nan for m, w in zip(moment, load))
-        return (load[0], load[1]), heights
+        return (load[0], load[1]), (moment[0] / load[0] if load[0] > 0.0 else math.nan,
+                                    moment[1] / load[1] if load[1] > 0.0 else math.nan)
 
 
 def contact_events(loaded: np.ndarray, min_unloaded_steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -168,4 +170,5 @@ def circular_moving_average(profile: np.ndarray, width: int) -> np.ndarray:
         raise ValueError(f"width must be a positive odd number of bins, got {width}")
     p = np.asarray(profile, dtype=float)
     half = width // 2
-    return sum(np.roll(p, k, axis=-1) for k in range(-half, half + 1)) / width
+    total: np.ndarray = sum(np.roll(p, k, axis=-1) for k in range(-half, half + 1))  # type: ignore[assignment]
+    return total / width

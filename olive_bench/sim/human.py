@@ -28,9 +28,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 from olive_bench.sim.model import FOOT_SPHERE_RADIUS_M, GRAVITY_MPS2, PELVIS_TILT_RAD, BodyDims
 from olive_bench.sim.terrain import GAIT_MODES, Terrain
@@ -345,6 +346,7 @@ _MAX_SETPOINT_RATE = 8.0
 """Clip (rad per gait-clock second) of the set-point rates remembered as a swing's starting rates."""
 
 
+@mypyc_attr(serializable=True)
 @dataclasses.dataclass
 class Footfall:
     """A planned foot placement: heel-strike time (s), ankle position and foot pitch at foot-flat."""
@@ -359,6 +361,7 @@ class Footfall:
     """The step that ends at this footfall was cut short by the foot's early landing (``_strike_early``)."""
 
 
+@mypyc_attr(serializable=True)
 @dataclasses.dataclass
 class SwingPath:
     """One leg's swing as fixed when it begins: the footfall it leaves, the joint angles (rad) and
@@ -374,6 +377,7 @@ class SwingPath:
     clearance_m: float
 
 
+@mypyc_attr(serializable=True)
 @dataclasses.dataclass(frozen=True)
 class GaitTargets:
     """Set-points for the end of the coming control period.
@@ -454,6 +458,7 @@ def _via_peak(phase: float, start: float, at: float, p0: float, v0: float, peak:
     return _hermite((phase - at) / (1.0 - at), peak, 0.0, p1, 0.0, (1.0 - at) * stride_s)
 
 
+@mypyc_attr(serializable=True)
 class GaitPlanner:
     """Plans footfalls and produces joint and pelvis set-points for one user on one terrain."""
 
@@ -464,6 +469,11 @@ class GaitPlanner:
         """A foot carrying more than this (N) has landed (``_strike_early``, ``LATE_LANDING_UNTIL``)."""
         self.early_strikes = 0
         """Steps ended early by a swing foot's landing (``EARLY_STRIKE_LOAD_FRACTION``), since construction."""
+        self.reanchor_observer: Callable[[Footfall, Footfall, float], None] | None = None
+        """Called after every look at a landed foot (``_reanchor``) with a copy of the footfall as it was
+        planned, the footfall as it is now (moved or not), and where the ankle landed relative to its planned
+        place (m, forward positive). None (the default): nothing is called. For measurements and tests, which
+        cannot wrap the planner's methods where it runs compiled (``olive_bench/sim/native.py``)."""
         g = user.gait
         self.level_step_s = 60.0 / g.cadence_spm
         self.level_step_m = g.speed_mps * self.level_step_s
@@ -942,6 +952,18 @@ class GaitPlanner:
         return False
 
     def _reanchor(self, i: int, actual_ankle_x: float, phase: float, contact_z: float = math.nan) -> None:
+        """``_move_to_landing``, then the ``reanchor_observer`` where one is set."""
+        observer = self.reanchor_observer
+        if observer is None:
+            self._move_to_landing(i, actual_ankle_x, phase, contact_z)
+            return
+        f = self.footfalls[i]
+        planned = dataclasses.replace(f)
+        planned_x = self._stance_foot(f, phase, f.side)[0]
+        self._move_to_landing(i, actual_ankle_x, phase, contact_z)
+        observer(planned, f, actual_ankle_x - planned_x)
+
+    def _move_to_landing(self, i: int, actual_ankle_x: float, phase: float, contact_z: float = math.nan) -> None:
         """A foot landed away from its plan: move footfall ``i`` to where it is and plan anew from it.
 
         ``contact_z`` (m) is the height at which the foot touches the ground (its contacts' mean, weighted
@@ -1115,7 +1137,7 @@ class GaitPlanner:
             dq = (_ZERO3, _ZERO3)
             dp = ((self._pelvis_x(tt + 0.01) - self._pelvis_x(tt)) / 0.01, 0.0, 0.0)
         else:
-            dq = tuple(_rates(q[s], prev_q[s], dt_real) for s in (0, 1))
+            dq = (_rates(q[0], prev_q[0], dt_real), _rates(q[1], prev_q[1], dt_real))
             dp = _rates(pelvis, self._prev_pelvis, dt_real)
         self._prev_q = q_out = (q[0], q[1])
         self._prev_pelvis = list(pelvis)
@@ -1202,6 +1224,7 @@ def phase_bins(phase: Sequence[float]) -> tuple[int, int]:
     return min(int(phase[0] * PHASE_BINS), last), min(int(phase[1] * PHASE_BINS), last)
 
 
+@mypyc_attr(serializable=True)
 class MotorMemory:
     """The user's learned feedforward torques and their expectation of the assistance.
 
@@ -1249,7 +1272,7 @@ class MotorMemory:
             out.append([hip - float(self.expected_exo[m, side, b]), knee, ankle])
         return out
 
-    def adapt(self, mode: Sequence[int], phase: Sequence[float], exo: Sequence[float]) -> None:
+    def adapt(self, mode: Sequence[int], phase: Sequence[float], exo: np.ndarray | Sequence[float]) -> None:
         """Learn to expect the mean assistance ``exo`` (2,) (Nm) felt in one control period."""
         # about two visits per bin per stride: half the per-stride rate each visit
         gain = 0.5 * self.adaptation_rate
@@ -1269,16 +1292,16 @@ class MotorMemory:
         the stance hips learn to produce it themselves, in proportion to ``weight_share`` (2,), as a
         flexion torque of the stance hip tilts the pelvis forward.
         """
-        mode, phase, weight_share = np.asarray(mode), np.asarray(phase), np.asarray(weight_share)
+        modes, phases, shares = np.asarray(mode), np.asarray(phase), np.asarray(weight_share)
         servo = servo.copy()
-        servo[:, 0] += weight_share * guide_pitch
-        b = np.minimum((phase * PHASE_BINS).astype(np.int64), PHASE_BINS - 1)
+        servo[:, 0] += shares * guide_pitch
+        b = np.minimum((phases * PHASE_BINS).astype(np.int64), PHASE_BINS - 1)
         sides = (0, 1)
         for db, w in ((0, 0.5), (-1, 0.25), (1, 0.25)):
             bb = (b + db) % PHASE_BINS
             step = rate * w
-            kept = (1.0 - RETENTION_LOSS * step) * self.base[mode, sides, :, bb]
-            self.base[mode, sides, :, bb] = kept + step * servo
+            kept = (1.0 - RETENTION_LOSS * step) * self.base[modes, sides, :, bb]
+            self.base[modes, sides, :, bb] = kept + step * servo
         step = 0.5 * rate * PUSH_LEARNING_SCALE
-        self.push[mode] = (1.0 - RETENTION_LOSS * step) * self.push[mode] + step * guide_push
-        self.lift[mode] = (1.0 - RETENTION_LOSS * step) * self.lift[mode] + step * guide_lift
+        self.push[modes] = (1.0 - RETENTION_LOSS * step) * self.push[modes] + step * guide_push
+        self.lift[modes] = (1.0 - RETENTION_LOSS * step) * self.lift[modes] + step * guide_lift

@@ -155,25 +155,26 @@ class EffortModel:
             metabolic rate (W/kg), mean activation (2, 3) of the net torque's agonists, and mean
             co-contraction activation (2, 3).
         """
-        rate, mean_net, mean_cc = self._joint_terms(tau, tau_servo, omega, dt)
-        net_power = float(np.add.reduce(tau * omega, axis=None)) / tau.shape[0]  # W, over joints and sides
+        rate, mean_net, mean_cc, power_sum = self._joint_terms(tau, tau_servo, omega, dt)
+        net_power = power_sum / tau.shape[0]  # W, over joints and sides
         return rate + self._net_work_rate(net_power, dt), mean_net, mean_cc
 
     def _joint_terms(self, tau: np.ndarray, tau_servo: np.ndarray, omega: np.ndarray, dt: float
-                     ) -> tuple[float, np.ndarray, np.ndarray]:
+                     ) -> tuple[float, np.ndarray, np.ndarray, float]:
         """``step`` without the net-work term (basal plus the scaled joint terms), in the compiled kernel
-        where it is built, else in ``_step_reference``; advances fatigue."""
+        where it is built, else in ``_step_reference``; advances fatigue. Also returns the joint power
+        ``tau * omega`` summed over steps, sides and joints (W), as ``np.add.reduce(tau * omega, axis=None)``."""
         n = tau.shape[0]
         if kernels is not None:
             mean_net, mean_cc = np.empty((2, 3)), np.empty((2, 3))
-            heat_dot, positive, negative, side_a0, side_a1 = kernels.effort(
+            heat_dot, positive, negative, side_a0, side_a1, power_sum = kernels.effort(
                 tau, tau_servo, omega, self.capacity_flexing, self.capacity_extending, self.fatigue,
                 self.muscle_kg, _INV_ETA_POSITIVE, FATIGUE_CAPACITY_SHARE, COCONTRACTION_GAIN, ACTIVATION_CAP,
                 mean_net, mean_cc)
             rate = BASAL_W_PER_KG + METABOLIC_SCALE * (HEAT_W_PER_KG_MUSCLE * heat_dot + positive
                                                        - negative / ETA_NEGATIVE) / (n * self.mass_kg)
             self._update_fatigue(side_a0, side_a1, dt)
-            return rate, mean_net, mean_cc
+            return rate, mean_net, mean_cc, power_sum
         return self._step_reference(tau, tau_servo, omega, dt)
 
     def _net_work_rate(self, net_power_w: float, dt: float) -> float:
@@ -184,7 +185,7 @@ class EffortModel:
         return _NET_WORK_COST * max(self.net_power_w - self.reference_net_power_w, 0.0) / self.mass_kg
 
     def _step_reference(self, tau: np.ndarray, tau_servo: np.ndarray, omega: np.ndarray, dt: float
-                        ) -> tuple[float, np.ndarray, np.ndarray]:
+                        ) -> tuple[float, np.ndarray, np.ndarray, float]:
         """``step``'s joint terms in NumPy: the reference that the compiled kernel reproduces."""
         n = tau.shape[0]
         add = np.add.reduce  # the reductions of ndarray.sum / .mean without their Python wrappers
@@ -209,7 +210,7 @@ class EffortModel:
         mean_net = add(a_net, axis=0) / n
         side_a0, side_a1 = (add(mean_a, axis=1) / 3).tolist()  # mean over joints, per side
         self._update_fatigue(side_a0, side_a1, dt)
-        return rate, mean_net, mean_a - mean_net
+        return rate, mean_net, mean_a - mean_net, float(add(tau * omega, axis=None))
 
     def _update_fatigue(self, side_a0: float, side_a1: float, dt: float) -> None:
         """Record the period's mean activation and advance fatigue, from each side's mean activation."""

@@ -18,14 +18,16 @@ import copy
 import dataclasses
 import functools
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import mujoco
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 from olive_bench.sim import memory_store
 from olive_bench.sim.gait_events import FootLoads
-from olive_bench.sim.human import BASE_LEARNING_RATE, GaitPlanner, MotorMemory
+from olive_bench.sim.human import BASE_LEARNING_RATE, GaitPlanner, GaitTargets, MotorMemory
 from olive_bench.sim.kernels import kernels
 from olive_bench.sim.model import (
     GRAVITY_MPS2,
@@ -126,6 +128,7 @@ unassisted walking on this terrain (the mean activation of its practice walk), o
 net-work term charges the net joint power above its practice walk's (``EffortModel.reference_net_power_w``)."""
 
 
+@mypyc_attr(serializable=True)
 @dataclasses.dataclass
 class SafetyCounts:
     """Interventions of the device's safety layer, cumulative over an episode."""
@@ -138,6 +141,7 @@ class SafetyCounts:
         return {"action_clipped": self.action_clipped, "rate_limited": self.rate_limited, "rom_stop": self.rom_stop}
 
 
+@mypyc_attr(serializable=True)
 @dataclasses.dataclass
 class StepOutput:
     """Everything one control period produces. Sensor fields are what the device measures; the rest
@@ -256,6 +260,7 @@ def _compiled(user: UserSpec, device: DeviceSpec, terrain_spec: TerrainSpec) -> 
     return model, handles, terrain, dims, gains
 
 
+@mypyc_attr(serializable=True)
 class ExoSimulator:
     """The simulated person, the device and the terrain for one environment instance."""
 
@@ -298,6 +303,10 @@ class ExoSimulator:
         self._buf = np.zeros((SUBSTEPS, self.model.nsensordata))
         self._kv_over_kp: list[float] = (self.gains.kv / self.gains.kp).tolist()
         self._guide_kv_over_kp: list[float] = (self.gains.guide_kv / self.gains.guide_kp).tolist()
+        self._ctrl_order = np.concatenate([self.h.act_servo.ravel(), self.h.act_ff.ravel(), self.h.act_exo,
+                                           self.h.act_guide])
+        """Actuator indices of the controls ``step`` writes, in its order: servos and feedforward (side, joint),
+        the device's two motors, the guide's three servos (forward, vertical, pitch)."""
         self._limit = self.device.torque_limit_nm
         self._max_du = self.device.rate_limit_nm_per_s * CONTROL_PERIOD_S / self._limit
         self._rom = (math.radians(self.device.rom_extension_limit_deg), math.radians(self.device.rom_flexion_limit_deg))
@@ -305,6 +314,8 @@ class ExoSimulator:
         self.time = self.clock = self.lap_offset = 0.0
         self.practice_rate = 0.0
         """Learning rate of the user's habitual torque pattern: zero except while warming up."""
+        self.last_targets: GaitTargets | None = None
+        """The gait planner's set-points for the last control period (None before the first step)."""
 
     # ------------------------------------------------------------------ helpers (named access)
     def pelvis_state(self) -> np.ndarray:
@@ -315,7 +326,8 @@ class ExoSimulator:
         """(2, 3) leg joint angles [side][hip, knee, ankle] (rad)."""
         return self.data.qpos[self.h.qpos_leg]
 
-    def _set_pose(self, q: np.ndarray, dq: np.ndarray, pelvis: np.ndarray, pelvis_vel: np.ndarray) -> None:
+    def _set_pose(self, q: Sequence[Sequence[float]], dq: Sequence[Sequence[float]], pelvis: Sequence[float],
+                  pelvis_vel: Sequence[float]) -> None:
         d = self.data
         d.qpos[self.h.qpos_root] = pelvis
         d.qvel[self.h.dof_root] = pelvis_vel
@@ -386,6 +398,7 @@ class ExoSimulator:
         pelvis = [qpos[i] for i in self._qpos_root]
         tg = self.planner.targets(self.clock, CONTROL_PERIOD_S * warp, CONTROL_PERIOD_S, ankles_x, loads, contact_z,
                                   pelvis)
+        self.last_targets = tg
         self.clock += CONTROL_PERIOD_S * warp
         clear = self._pace_ground[self.terrain.sample_at(float(qpos[self._qpos_x]))]
         self._keep_pace(float(d.qvel[self._dof_x]), level=max(tg.mode) == 0 and clear)
@@ -405,13 +418,6 @@ class ExoSimulator:
         total_load = loads[0] + loads[1]
         shares = (loads[0] / total_load, loads[1] / total_load) if total_load > TRUNK_BALANCE_MIN_LOAD_N else (0.0, 0.0)
         self._balance.set_period((ff[0][0], ff[1][0]), shares, tg.pelvis[2], tg.pelvis_vel[2])
-        ctrl = d.ctrl
-        # servo set-point q + (kv / kp) dq: the affine servo then applies kp (q_ref - q) + kv (dq_ref - dq)
-        ratio = self._kv_over_kp
-        ctrl[h.act_servo] = [[q + r * v for q, r, v in zip(q_row, ratio, v_row)]
-                             for q_row, v_row in zip(tg.q, tg.dq)]
-        ctrl[h.act_ff] = ff
-        ctrl[h.act_exo] = stopped
         top_mode = max(modes)
         on_stairs, level = top_mode in _STAIR_MODES, top_mode == 0
         if not on_stairs and tg.pelvis[1] - pelvis[1] > CATCH_SINK_M:  # a stumble: the harness catches it
@@ -425,7 +431,17 @@ class ExoSimulator:
         else:
             self._schedule_guide((1.0, 1.0, 1.0))
         self._level_s = self._level_s + CONTROL_PERIOD_S if level else 0.0
-        ctrl[h.act_guide] = [p + r * v for p, r, v in zip(tg.pelvis, self._guide_kv_over_kp, tg.pelvis_vel)]
+        # every control at once, in the order of self._ctrl_order: the servo set-points q + (kv / kp) dq (the
+        # affine servo then applies kp (q_ref - q) + kv (dq_ref - dq)), the feedforward, the device's
+        # command and the guide's set-points, likewise
+        ratio = self._kv_over_kp
+        (q_l, q_r), (v_l, v_r), ff_l, ff_r = tg.q, tg.dq, ff[0], ff[1]
+        g_ratio, g_q, g_v = self._guide_kv_over_kp, tg.pelvis, tg.pelvis_vel
+        d.ctrl[self._ctrl_order] = [
+            q_l[0] + ratio[0] * v_l[0], q_l[1] + ratio[1] * v_l[1], q_l[2] + ratio[2] * v_l[2],
+            q_r[0] + ratio[0] * v_r[0], q_r[1] + ratio[1] * v_r[1], q_r[2] + ratio[2] * v_r[2],
+            ff_l[0], ff_l[1], ff_l[2], ff_r[0], ff_r[1], ff_r[2], stopped[0], stopped[1],
+            g_q[0] + g_ratio[0] * g_v[0], g_q[1] + g_ratio[1] * g_v[1], g_q[2] + g_ratio[2] * g_v[2]]
 
         buf = self._physics_period()
         self.time += CONTROL_PERIOD_S

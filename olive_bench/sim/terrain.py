@@ -15,6 +15,7 @@ import math
 import zlib
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 from olive_bench.specs import SEGMENT_KINDS, Segment, SpecError, TerrainSpec
 
@@ -37,6 +38,7 @@ GAIT_MODES = ("level", "stairs_up", "stairs_down", "slope_up", "slope_down")
 _LABEL_INTENT = {"flat": 0, "stairs_up": 1, "stairs_down": 1, "slope_up": 2, "slope_down": 2, "cobbles": 3}
 
 
+@mypyc_attr(serializable=True)
 @dataclasses.dataclass(frozen=True)
 class SegmentSpan:
     """A segment placed in the lap: start and end x (m), heights at both ends (m), label."""
@@ -68,6 +70,8 @@ def _cobble_field(seg: Segment, length: float, ys: np.ndarray, seed: int) -> tup
     cx = (np.arange(nx)[None, :] + 0.5 + rng.uniform(-0.15, 0.15, (ny, nx))) * size
     cy = (np.arange(ny)[:, None] + 0.5 + rng.uniform(-0.15, 0.15, (ny, nx))) * size - HFIELD_HALF_WIDTH_M
     h = rng.uniform(seg.stone_min_m, seg.stone_max_m, (ny, nx))
+    gx: np.ndarray
+    gy: np.ndarray
     gx, gy = np.meshgrid(xs, ys)
     out = np.zeros_like(gx)
     radius = 0.5 * size
@@ -82,6 +86,7 @@ def _cobble_field(seg: Segment, length: float, ys: np.ndarray, seed: int) -> tup
     return xs, out * taper[None, :]
 
 
+@mypyc_attr(serializable=True)
 class Terrain:
     """A closed lap of segments with tabulated heights along both foot lines."""
 
@@ -113,8 +118,8 @@ class Terrain:
         self.xs = np.arange(n) * RESOLUTION_M
         self.heights = np.zeros((2, n))
         self._cobbles: list[tuple[SegmentSpan, np.ndarray, np.ndarray, np.ndarray]] = []
-        self._span_index = np.zeros(n, dtype=np.int64)
-        self.kind_code = np.zeros(n, dtype=np.int64)
+        self._span_index: np.ndarray = np.zeros(n, dtype=np.int64)
+        self.kind_code: np.ndarray = np.zeros(n, dtype=np.int64)
         """Per sample: index into ``SEGMENT_KINDS`` of the segment there."""
         self.tread_m = np.zeros(n)
         """Per sample: tread depth (m) where the segment is stairs, else 0."""
