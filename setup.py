@@ -6,8 +6,8 @@ instead, slower, with the same results (README, "Installation").
 - ``olive_bench.sim._kernels`` (``_kernels.c``, Python's C API only): the per-period arithmetic of
   the effort model, the sensors and the reward; the NumPy references stay in place
   (``olive_bench/sim/kernels.py``).
-- ``olive_bench.sim.native.NATIVE_MODULES`` compiled with mypyc, from the same source files: the gait
-  planner and the control step's scalar Python (``olive_bench/sim/native.py``). The SHA-256 of each
+- ``olive_bench.native.NATIVE_MODULES`` compiled with mypyc, from the same source files: the gait
+  planner and the control step's scalar Python (``olive_bench/native.py``). The SHA-256 of each
   source as compiled goes into ``olive_bench/sim/_native_sources.json``, so that an edited source is
   not shadowed by a stale build.
 
@@ -30,12 +30,13 @@ from setuptools.command.build_ext import build_ext
 HERE = Path(__file__).resolve().parent
 SIM = HERE / "olive_bench" / "sim"
 NO_FUSED_MULTIPLY_ADD = ["-ffp-contract=off"]
-# the names in olive_bench/sim/native.py's NATIVE_MODULES (that module imports the package, so it is
+# the names in olive_bench/native.py's NATIVE_MODULES (that module imports the package, so it is
 # not imported here); tests/test_native.py checks that the two lists agree
-NATIVE_MODULES = ("terrain", "gait_events", "human", "simulator")
+NATIVE_MODULES = ("sim.terrain", "sim.gait_events", "sim.physiology", "sim.sensors", "sim.human", "sim.simulator",
+                  "envs.reward")
 NATIVE_GROUP = "olive_bench.sim._native"
 # The other olive_bench modules and the third-party packages are not type-checked here (their types
-# are taken as Any), so that what is compiled depends on these four sources only, not on what the
+# are taken as Any), so that what is compiled depends on these sources only, not on what the
 # build environment happens to hold.
 MYPY_FLAGS = ["--ignore-missing-imports", "--follow-imports=skip", "--no-warn-unused-ignores"]
 
@@ -57,7 +58,7 @@ def native_extensions() -> list[Extension]:
         print(f"olive-bench: mypyc is not available ({exc}): the simulator's Python modules are not compiled",
               file=sys.stderr)
         return []
-    paths = [f"olive_bench/sim/{name}.py" for name in NATIVE_MODULES]
+    paths = [f"olive_bench/{name.replace('.', '/')}.py" for name in NATIVE_MODULES]
     try:
         extensions = mypycify(MYPY_FLAGS + paths, opt_level="3", group_name=NATIVE_GROUP)
     except (Exception, SystemExit) as exc:  # mypyc reports type errors by exiting
@@ -67,18 +68,19 @@ def native_extensions() -> list[Extension]:
     for ext in extensions:
         ext.optional = True
         ext.extra_compile_args = list(ext.extra_compile_args) + NO_FUSED_MULTIPLY_ADD
-    digests = {name: hashlib.sha256((SIM / f"{name}.py").read_bytes()).hexdigest() for name in NATIVE_MODULES}
+    digests = {name: hashlib.sha256((HERE / path).read_bytes()).hexdigest() for name, path in zip(NATIVE_MODULES, paths)}
     (SIM / "_native_sources.json").write_text(json.dumps({"sources": digests}, indent=1, sort_keys=True) + "\n")
     return extensions
 
 
 class BuildExt(build_ext):
-    """build_ext that first removes compiled native modules left in the source tree by an earlier build
-    (an editable install builds in place): a build that now fails must not leave them to pass as current."""
+    """build_ext that first removes every extension module an earlier build left in the source tree (an
+    editable install builds in place): one that this build fails to make, or no longer makes (a module
+    taken off NATIVE_MODULES), must not shadow its source."""
 
     def run(self) -> None:
-        for name in (*NATIVE_MODULES, NATIVE_GROUP.rpartition(".")[2] + "__mypyc"):
-            for old in SIM.glob(f"{name}.*.so"):
+        for pattern in ("*.so", "*.pyd"):
+            for old in (HERE / "olive_bench").rglob(pattern):
                 old.unlink()
         super().run()
 

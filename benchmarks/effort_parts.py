@@ -51,37 +51,26 @@ def record_periods(user: str, terrain: str, settle_s: float, seconds: float, see
     """Walk under zero torque; return the user's effort model and, per recorded control period, its
     inputs ``(tau, tau_servo, omega)`` (n, 2, 3), its fatigue (2,), the legs' planner phase (2,), the
     metabolic rate the simulator reported (W/kg) and the net-work term's part of it (W/kg)."""
-    from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator
+    from olive_bench.sim.simulator import CONTROL_PERIOD_S, SUBSTEPS, ExoSimulator
 
     sim = ExoSimulator(user, terrain)
     sim.reset(np.random.default_rng(seed))
-    effort = sim.effort
-    inner, inner_net = effort.step, effort._net_work_rate
-    captured: list[tuple[np.ndarray, ...]] = []
-    net_rates: list[float] = []
-
-    def step(tau, tau_servo, omega, dt):
-        captured.append((tau.copy(), tau_servo.copy(), omega.copy(), effort.fatigue.copy()))
-        return inner(tau, tau_servo, omega, dt)
-
-    def net_work_rate(net_power_w, dt):
-        net_rates.append(inner_net(net_power_w, dt))
-        return net_rates[-1]
-
-    effort.step = step  # type: ignore[method-assign]
-    effort._net_work_rate = net_work_rate  # type: ignore[method-assign]
+    effort, col, n = sim.effort, sim._col, SUBSTEPS
     first = round(settle_s / CONTROL_PERIOD_S)
     periods = []
     for k in range(first + round(seconds / CONTROL_PERIOD_S)):
-        captured.clear()
-        net_rates.clear()
+        fatigue = effort.fatigue.copy()  # what the period's effort step starts from
         out = sim.step(np.zeros(2))
         if out.fall:
             raise SystemExit(f"{user} fell on {terrain} at {sim.time:.2f} s: no figures")
         if k >= first:
+            # the effort model's inputs, from the period's samples as ExoSimulator.step forms them
+            buf = sim._buf
+            tau_servo = buf[:, col.servo].reshape(n, 2, 3).copy()
+            tau = tau_servo + buf[:, col.ff].reshape(n, 2, 3)
+            omega = buf[:, col.dq].reshape(n, 2, 3).copy()
             phase = np.asarray(out.gait_phase, dtype=float)
-            periods.append((*captured[0], phase, out.metabolic_rate, net_rates[0]))
-    del effort.step, effort._net_work_rate  # back to the class's methods (a copy must not call these)
+            periods.append((tau, tau_servo, omega, fatigue, phase, out.metabolic_rate, effort.net_work_rate))
     return effort, periods
 
 

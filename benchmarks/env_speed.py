@@ -15,7 +15,10 @@ and is cached per process, so it is reported separately and never timed), then t
   ``mj_step``. The copy keeps the last control signals, so it approximates, not replays, the
   rollout's physics (the mean contact count of both is printed as a sanity check). As a cross-check
   the rollout is replayed (same seed, same actions) with every ``mujoco.mj_step`` call timed, which
-  gives the share of step time inside the physics along the real trajectory;
+  gives the share of step time inside the physics along the real trajectory (olive-bench's simulator
+  steps the physics from its compiled kernel, where no wrapper sees the calls: for the replay it
+  steps through ``mujoco.mj_step``, ``ExoSimulator.physics_in_c = False``, to the same bits, so the
+  share is of the replay's slightly slower step);
 * resident memory added by one more instance: RSS after creating and resetting a second instance of
   the same environment (the first still alive), minus RSS before (MiB), next to what MuJoCo itself
   holds per instance (model and data buffers plus the arena's high-water mark);
@@ -75,7 +78,7 @@ import numpy as np
 
 import olive_bench
 from olive_bench.envs.registration import env_id
-from olive_bench.sim.kernels import KERNEL_BACKEND, KERNELS_ENV
+from olive_bench.sim.kernels import KERNEL_BACKEND, KERNELS_ENV, mujoco_functions
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, SUBSTEPS
 from olive_bench.specs import terrain_names, user_names
 
@@ -225,8 +228,9 @@ def in_loop_physics_share(env: gym.Env, actions: np.ndarray, seed: int) -> float
     """Share of env.step wall time inside mujoco.mj_step, from a second, instrumented rollout.
 
     The rollout restarts from the same seed with the same actions, so it follows the timed one; every
-    ``mujoco.mj_step`` call (both simulators call it through the module) is timed by a thin wrapper,
-    whose own cost (~0.1-0.3 us per call) is included in the mj_step time.
+    ``mujoco.mj_step`` call (both simulators call it through the module: olive-bench's with
+    ``physics_in_c`` off for the replay) is timed by a thin wrapper, whose own cost (~0.1-0.3 us per
+    call) is included in the mj_step time.
     """
     real = mujoco.mj_step
     clock = time.perf_counter_ns
@@ -238,11 +242,16 @@ def in_loop_physics_share(env: gym.Env, actions: np.ndarray, seed: int) -> float
         spent[0] += clock() - t0
 
     env.reset(seed=0)
+    sim = getattr(env.unwrapped, "sim", None)
+    if sim is not None:  # olive-bench: step the physics through mujoco.mj_step, which the wrapper sees
+        sim.physics_in_c = False
     mujoco.mj_step = timed
     try:
         wall, _, _, _ = rollout(env, actions, seed)
     finally:
         mujoco.mj_step = real
+        if sim is not None:
+            sim.physics_in_c = mujoco_functions() is not None
     return spent[0] / max(int(wall.sum()), 1)
 
 

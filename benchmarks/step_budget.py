@@ -14,7 +14,7 @@ untimed steps, and then measures in two ways, ``--rounds`` times each, keeping t
   checks, the stall detector, Gymnasium's wrappers).
 
 The parts are timed on the Python sources of the simulator's modules (``OLIVE_BENCH_NATIVE=python``,
-which this script sets): where the install compiled them with mypyc (``olive_bench/sim/native.py``),
+which this script sets): where the install compiled them with mypyc (``olive_bench/native.py``),
 compiled code calls its own methods directly, and no timer wrapped around them from Python would see
 those calls. So the script also times the step as installed, uninstrumented, in a child process that
 makes the installed choice (``compiled``: the mypyc-compiled modules; ``python`` where they are not
@@ -62,7 +62,7 @@ from olive_bench.envs.registration import env_id
 from olive_bench.sim.gait_events import FootLoads
 from olive_bench.sim.human import GaitPlanner, MotorMemory
 from olive_bench.sim.kernels import KERNEL_BACKEND
-from olive_bench.sim.native import NATIVE_BACKEND
+from olive_bench.native import NATIVE_BACKEND
 from olive_bench.sim.physiology import EffortModel
 from olive_bench.sim.sensors import DeviceSensors, EmgSynthesizer
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator

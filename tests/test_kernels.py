@@ -256,3 +256,64 @@ def test_a_lap_wrap_is_the_same_with_either_backend() -> None:
     results = _run_with_each_backend(_LAP_WRAP)
     for compiled_row, numpy_row in zip(results["compiled"]["after"], results["numpy"]["after"], strict=True):
         _close(compiled_row, numpy_row)
+
+
+@needs_kernels
+def test_the_physics_loop_in_c_gives_the_python_loops_bits() -> None:
+    """``ExoSimulator.physics_in_c`` (``kernels.physics_period``) against the same steps through
+    ``mujoco.mj_step``: 3 s of random torque on the course, every sample and state equal to the bit."""
+    from olive_bench.sim.simulator import ExoSimulator
+
+    runs = []
+    for in_c in (True, False):
+        sim = ExoSimulator("P3", "course")
+        assert sim.physics_in_c  # where the kernels are built, MuJoCo's functions are found
+        sim.physics_in_c = in_c
+        sim.reset(np.random.default_rng(2))
+        rng = np.random.default_rng(8)
+        rows = []
+        for _ in range(300):
+            out = sim.step(rng.uniform(-1, 1, 2))
+            rows.append(np.concatenate([sim._buf.ravel(), sim.data.qpos, sim.data.qvel, out.imu.ravel(), out.emg,
+                                        [out.metabolic_rate]]))
+        runs.append(np.array(rows))
+    assert runs[0].tobytes() == runs[1].tobytes()
+
+
+_MUJOCO_ERROR = textwrap.dedent("""
+    import ctypes, glob, json, os
+    import mujoco, numpy as np
+    from olive_bench.sim.kernels import kernels, mujoco_functions
+    library = ctypes.CDLL(sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*")))[0])
+    callback = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(
+        kernels._error_callback(ctypes.cast(library.mju_error, ctypes.c_void_p).value))
+    model = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><body><freejoint/><geom size='.1'/></body></worldbody>"
+        "<sensor><framepos objtype='body' objname='world'/></sensor></mujoco>")
+    data = mujoco.MjData(model)
+    buf = np.zeros((10, model.nsensordata))
+    mujoco.set_mjcb_control(callback)
+    try:
+        kernels.physics_period(mujoco_functions(), model._address, data._address, data.sensordata, buf)
+        raised = None
+    except RuntimeError as exc:
+        raised = str(exc)
+    mujoco.set_mjcb_control(None)
+    fresh = mujoco.MjData(model)
+    kernels.physics_period(mujoco_functions(), model._address, fresh._address, fresh.sensordata, buf)
+    print(json.dumps({"raised": raised, "time_after": fresh.time, "z": buf[-1].tolist()}))
+""")
+
+
+@needs_kernels
+def test_a_mujoco_error_in_the_physics_loop_is_raised_not_fatal() -> None:
+    """MuJoCo ends the process on an error that no handler catches; ``kernels.physics_period`` traps it for
+    the loop, as the Python bindings do for each call, and raises it (a child process: the test sets
+    MuJoCo's global control callback to one that calls ``mju_error``)."""
+    done = subprocess.run([sys.executable, "-c", _MUJOCO_ERROR], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    got = json.loads(done.stdout.strip().splitlines()[-1])
+    assert got["raised"] == "MuJoCo error in mj_step: an error raised by a test callback"
+    # the trap is gone afterwards and the loop runs: ten 2 ms steps of a falling sphere
+    assert got["time_after"] == pytest.approx(10 * 0.002)
+    assert len(got["z"]) == 3

@@ -1,6 +1,6 @@
 """The mypyc-compiled simulator modules: the same bits as their Python sources, built in CI, never stale.
 
-``olive_bench/sim/native.py`` chooses between them; ``setup.py`` compiles them."""
+``olive_bench/native.py`` chooses between them; ``setup.py`` compiles them."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from olive_bench.sim import native
+from olive_bench import native
 
 ROOT = Path(__file__).resolve().parents[1]
 needs_compiled = pytest.mark.skipif(native.compiled_status() != "current",
@@ -49,23 +49,29 @@ def _fake_build(folder: Path, changed: str | None = None, drop: str | None = Non
     suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
     digests = {}
     for name in native.NATIVE_MODULES:
-        source = ROOT / "olive_bench" / "sim" / f"{name}.py"
-        text = source.read_bytes()
+        text = _real(name).read_bytes()
         digests[name] = hashlib.sha256(text).hexdigest()
-        (folder / f"{name}.py").write_bytes(text + (b"\n# edited\n" if name == changed else b""))
+        fake = folder.joinpath(*name.split("."))
+        fake.parent.mkdir(parents=True, exist_ok=True)
+        fake.with_suffix(".py").write_bytes(text + (b"\n# edited\n" if name == changed else b""))
         if name != drop:
-            (folder / f"{name}{suffix}").write_bytes(b"")
-    (folder / f"{native.GROUP_MODULE}{suffix}").write_bytes(b"")
-    (folder / native.SOURCES_FILE).write_text(json.dumps({"sources": digests}))
+            fake.with_name(fake.name + suffix).write_bytes(b"")
+    folder.joinpath(*native.GROUP_MODULE.split(".")).with_suffix(suffix).write_bytes(b"")
+    folder.joinpath(native.SOURCES_FILE).write_text(json.dumps({"sources": digests}))
+
+
+def _real(module: str) -> Path:
+    return ROOT.joinpath("olive_bench", *module.split(".")).with_suffix(".py")
 
 
 def test_an_edited_source_is_not_shadowed_by_its_stale_build(tmp_path, monkeypatch) -> None:
     monkeypatch.setattr(native, "_HERE", tmp_path)
     _fake_build(tmp_path)
     assert native.compiled_status() == "current"
-    _fake_build(tmp_path, changed="human")
+    _fake_build(tmp_path, changed="sim.human")
     status = native.compiled_status()
-    assert status == "the compiled simulator modules are older than their sources (human.py changed since the build)"
+    assert status == ("the compiled simulator modules are older than their sources (olive_bench/sim/human.py "
+                      "changed since the build)")
     with pytest.warns(RuntimeWarning, match=r"human.py changed since the build\): the Python sources run instead"):
         assert native._choose("auto") == "python"
     with pytest.raises(ImportError, match=r"OLIVE_BENCH_NATIVE=compiled, but .*human.py changed.*pip install -e \."):
@@ -75,12 +81,14 @@ def test_an_edited_source_is_not_shadowed_by_its_stale_build(tmp_path, monkeypat
 def test_a_missing_or_partial_build_is_named(tmp_path, monkeypatch) -> None:
     monkeypatch.setattr(native, "_HERE", tmp_path)
     for name in native.NATIVE_MODULES:
-        shutil.copy(ROOT / "olive_bench" / "sim" / f"{name}.py", tmp_path)
+        fake = tmp_path.joinpath(*name.split(".")).with_suffix(".py")
+        fake.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(_real(name), fake)
     assert "not compiled" in native.compiled_status()
-    _fake_build(tmp_path, drop="terrain")
-    assert native.compiled_status() == "the compiled simulator modules are incomplete (missing: terrain)"
+    _fake_build(tmp_path, drop="sim.terrain")
+    assert native.compiled_status() == "the compiled simulator modules are incomplete (missing: sim.terrain)"
     _fake_build(tmp_path)
-    (tmp_path / native.SOURCES_FILE).unlink()
+    tmp_path.joinpath(native.SOURCES_FILE).unlink()
     assert f"no readable {native.SOURCES_FILE}" in native.compiled_status()
 
 
@@ -88,8 +96,9 @@ _ROLLOUTS = textwrap.dedent("""
     import hashlib, json
     import numpy as np, gymnasium as gym
     import olive_bench
+    from olive_bench.envs import reward as reward_module
     from olive_bench.sim import human, simulator
-    from olive_bench.sim.native import NATIVE_BACKEND
+    from olive_bench.native import NATIVE_BACKEND
     digests = {}
     for terrain, user in (("Course", "P2"), ("Stairs", "HeavyTall"), ("Uneven", "Hemiparetic")):
         env = gym.make(f"olive_bench/HipExo-{terrain}-{user}-v0")
@@ -105,7 +114,7 @@ _ROLLOUTS = textwrap.dedent("""
             if term or trunc:
                 break
         digests[f"{terrain}-{user}"] = h.hexdigest()
-    print(json.dumps({"native": NATIVE_BACKEND, "files": [human.__file__, simulator.__file__], "digests": digests}))
+    print(json.dumps({"native": NATIVE_BACKEND, "files": [human.__file__, simulator.__file__, reward_module.__file__], "digests": digests}))
 """)
 
 

@@ -164,16 +164,10 @@ def test_the_net_work_reference_is_the_users_own_unassisted_level_walking() -> N
     stairs.reset(np.random.default_rng(0))
     assert stairs.effort.reference_net_power_w == reference
     net_rate: list[float] = []  # the model's own net-work term, per control period (W/kg)
-    term = sim.effort._net_work_rate
-
-    def recording(net_power_w: float, dt: float) -> float:
-        net_rate.append(term(net_power_w, dt))
-        return net_rate[-1]
-
-    sim.effort._net_work_rate = recording
     net_power = []
     for k in range(3000):
         sim.step(np.zeros(2))
+        net_rate.append(sim.effort.net_work_rate)
         if k >= 500:
             net_power.append(sim.effort.net_power_w)
     assert len(net_rate) == 3000

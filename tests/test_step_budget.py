@@ -17,7 +17,7 @@ watched += [(sb.ExoSimulator, "step"), (sb.HipExoEnv, "step")]
 before = {(c.__name__, n): c.__dict__[n] for c, n in watched}
 r = sb.measure("flat", "P1", steps=40, warmup=5, rounds=1)
 restored = all(c.__dict__[n] is before[(c.__name__, n)] for c, n in watched)
-from olive_bench.sim.native import NATIVE_BACKEND, compiled_status
+from olive_bench.native import NATIVE_BACKEND, compiled_status
 print(json.dumps({"parts": r["parts_us"], "instrumented": r["instrumented_us"], "plain": r["uninstrumented_us"],
                   "restored": restored, "native_here": NATIVE_BACKEND, "installed": r["installed_us"],
                   "installed_native": r["installed_native"], "compiled_current": compiled_status() == "current"}))

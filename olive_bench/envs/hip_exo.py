@@ -9,6 +9,19 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from olive_bench.envs.reward import (  # noqa: F401  (the reward's names, as this module has always had them)
+    DEFAULT_REWARD_WEIGHTS,
+    EMG_DELTA_SCALE,
+    HIP_RANGE_MEMORY_S,
+    IMU_VARIANCE_REF,
+    REWARD_TERMS,
+    SMOOTHING_S,
+    SWAY_REF,
+    ShapedReward,
+    _acceleration_variance,
+    _forward_acceleration,
+    _imu_statistics,
+)
 from olive_bench.sim.kernels import kernels
 from olive_bench.sim.progress import StallMonitor
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator, StepOutput
@@ -37,49 +50,7 @@ _OBS_HIGH = np.array([200.0] * 3 + [50.0] * 3 + [200.0] * 3 + [50.0] * 3 + [math
 _OBS_LOW = np.concatenate([-_OBS_HIGH[:16], np.zeros(14, dtype=np.float32)])
 _OBS_LOW_F64, _OBS_HIGH_F64 = _OBS_LOW.astype(np.float64), _OBS_HIGH.astype(np.float64)  # the kernel's bounds
 
-_ACC = np.array([0, 1, 2, 6, 7, 8])
-_FORWARD_ACC = np.array([0, 6])
 CONTEXT_MODES = ("none", "oracle")
-REWARD_TERMS = ("emg_decrease", "effort_proxy", "stability")
-DEFAULT_REWARD_WEIGHTS = (0.4, 0.3, 0.3)
-EMG_DELTA_SCALE = 0.002
-"""Step-to-step change of the smoothed mean EMG (MVC) that maps to 0.5 + 0.5 tanh(1) in the EMG term."""
-IMU_VARIANCE_REF = 25.0
-"""Thigh accelerometer-magnitude variance ((m/s^2)^2) that saturates the effort proxy's IMU part."""
-SWAY_REF = 4.0
-"""RMS forward acceleration deviation (m/s^2) that saturates the stability term's CoM part."""
-SMOOTHING_S = 0.5
-"""Time constant of the running sensor averages used by the reward (s)."""
-_SMOOTHING_GAIN = 1.0 - math.exp(-CONTROL_PERIOD_S / SMOOTHING_S)
-HIP_RANGE_MEMORY_S = 1.5
-"""Time constant over which the running hip range forgets old extremes (s)."""
-_RANGE_DECAY = 1.0 - math.exp(-CONTROL_PERIOD_S / HIP_RANGE_MEMORY_S)
-
-
-def _imu_statistics(imu: np.ndarray) -> tuple[float, float]:
-    """The mean forward acceleration (m/s^2) and the accelerometer-magnitude variance ((m/s^2)^2) of the
-    samples ``imu`` (n, 12): the compiled kernel where built, else the two NumPy references below."""
-    if kernels is not None:
-        return kernels.imu_statistics(imu)
-    return _forward_acceleration(imu), _acceleration_variance(imu)
-
-
-def _forward_acceleration(imu: np.ndarray) -> float:
-    """Mean forward acceleration (m/s^2) of both thigh accelerometers over the samples ``imu`` (n, 12)."""
-    forward = imu[:, _FORWARD_ACC]
-    return float(np.add.reduce(forward, axis=None)) / forward.size  # as forward.mean(), without its wrapper
-
-
-def _acceleration_variance(imu: np.ndarray) -> float:
-    """Variance over the samples of each thigh's accelerometer magnitude, averaged over both thighs
-    ((m/s^2)^2), from the samples ``imu`` (n, 12); the arithmetic of ``mag.var(axis=0).mean()``."""
-    acc = imu[:, _ACC].reshape(-1, 2, 3)
-    mag = np.sqrt(np.einsum("nsk,nsk->ns", acc, acc))  # (n, 2) accelerometer magnitudes
-    n = mag.shape[0]
-    dev = mag - np.add.reduce(mag, axis=0, keepdims=True) / n
-    dev *= dev
-    var_left, var_right = (np.add.reduce(dev, axis=0) / n).tolist()
-    return (var_left + var_right) / 2
 
 
 class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -191,6 +162,7 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         self._walking_steps = 0
         self._stall = StallMonitor(CONTROL_PERIOD_S)  # STALL_WINDOW_S and MIN_WINDOW_SPEED_MPS
         self._stalled = False
+        self._shaped = ShapedReward(w)  # type: ignore[arg-type]
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -204,7 +176,7 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         self._walking_steps = 0
         self._stall.reset(float(out.com[0]))
         self._stalled = False
-        self._init_reward_state(out)
+        self._shaped.reset(out)
         obs = self._observation(out)
         _, terms = self._reward(out)
         return obs, self._info(out, terms)
@@ -219,7 +191,7 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         if not (math.isfinite(left) and math.isfinite(right)):
             raise ValueError(f"action must be finite; got {a.tolist()}")
         out = self.sim.step(a)
-        self._walking_steps += int(out.heel_strike.sum())
+        self._walking_steps += sum(out.heel_strike.tolist())
         self._stalled = self._stall.update(float(out.com[0]))
         obs = self._observation(out)
         reward, terms = self._reward(out)
@@ -270,45 +242,9 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         np.minimum(obs, _OBS_HIGH, out=obs)
         return obs.astype(np.float32)
 
-    def _init_reward_state(self, out: StepOutput) -> None:
-        self._emg_bar = float(out.emg.mean())
-        self._imu_var = 0.0
-        self._emg_asym = 0.0
-        self._fwd_mean = _imu_statistics(out.imu)[0]
-        self._sway = 0.0
-        self._hip_hi = out.hip_angle.tolist()
-        self._hip_lo = out.hip_angle.tolist()
-
     def _reward(self, out: StepOutput) -> tuple[float, dict[str, float]]:
         """The shaped reward and its three terms, each on [0, 1], from sensor readings only."""
-        k = _SMOOTHING_GAIN
-        emg = out.emg.tolist()
-        left, right = sum(emg[:4]), sum(emg[4:])
-        emg_prev = self._emg_bar
-        self._emg_bar += k * ((left + right) / 8.0 - self._emg_bar)
-        emg_term = 0.5 + 0.5 * math.tanh((emg_prev - self._emg_bar) / EMG_DELTA_SCALE)
-        # effort proxy: IMU variance and contralateral load (EMG) asymmetry
-        fwd, acc_var = _imu_statistics(out.imu)
-        self._imu_var += k * (acc_var - self._imu_var)
-        self._emg_asym += k * (abs(left - right) / max(left + right, 1e-6) - self._emg_asym)
-        effort = min(1.0, 0.5 * min(self._imu_var / IMU_VARIANCE_REF, 1.0) + 0.5 * self._emg_asym)
-        # stability: CoM sway proxy and bilateral step asymmetry from the hip encoders
-        self._fwd_mean += k * (fwd - self._fwd_mean)
-        self._sway += k * ((fwd - self._fwd_mean) ** 2 - self._sway)
-        sway = min(1.0, math.sqrt(self._sway) / SWAY_REF)
-        ranges = []
-        for side, q in enumerate(out.hip_angle.tolist()):  # running hip range over about a stride
-            hi, lo = self._hip_hi[side], self._hip_lo[side]
-            shrink = _RANGE_DECAY * (hi - lo)
-            hi, lo = max(q, hi - shrink), min(q, lo + shrink)
-            self._hip_hi[side], self._hip_lo[side] = hi, lo
-            ranges.append(hi - lo)
-        step_asym = abs(ranges[0] - ranges[1]) / max(ranges[0] + ranges[1], 1e-6)
-        phi = min(1.0, math.sqrt(0.5 * (sway**2 + step_asym**2)))
-        terms = {"emg_decrease": emg_term, "effort_proxy": effort, "stability": phi}
-        w1, w2, w3 = self.reward_weights
-        reward = (w1 * emg_term + w2 * (1.0 - effort) + w3 * (1.0 - phi)) / (w1 + w2 + w3)
-        return float(reward), terms
+        return self._shaped.step(out)
 
     def _info(self, out: StepOutput, terms: dict[str, float]) -> dict[str, Any]:
         assert self.sim is not None

@@ -849,6 +849,159 @@ static PyObject *balance_callback(PyObject *self, PyObject *unused) {
     return PyLong_FromVoidPtr((void *)(uintptr_t)&trunk_balance);
 }
 
+/* ------------------------------------------------------------------ the period's physics steps */
+
+/* physics_period(functions, model_address, data_address, sensordata, buf) -> None
+ *
+ * ExoSimulator._physics_period's loop: buf.shape[0] MuJoCo steps, each followed by the copy of
+ * sensordata (nsensordata,) into the next row of buf (rows, nsensordata), float64, contiguous. Calling
+ * mj_step through Python costs about 2,400 instructions a call (the bindings' argument checks, GIL
+ * release and error trap) and the row copy as many again; here neither is paid, and the GIL is
+ * released once for the whole period.
+ *
+ * functions (3,) ints: the addresses of MuJoCo's mj_step, and of the two functions of MuJoCo 4.0's
+ * log API that set and read the calling thread's log handler (_mjPRIVATE_setTlsLogHandler,
+ * _mjPRIVATE_getGlobalLogHandler), which the Python bindings use the same way: for the duration of the
+ * loop, a MuJoCo error (mju_error: MuJoCo stops the process where no handler catches it) jumps back
+ * here and is raised as RuntimeError with MuJoCo's message; warnings go on to the handler that was in
+ * place. model_address, data_address: MjModel._address and MjData._address; sensordata: that MjData's
+ * sensordata array (kept alive and not resized by MuJoCo while the loop runs). */
+
+#include <setjmp.h>
+
+typedef void (*mj_step_fn)(const void *model, void *data);
+typedef void (*log_handler_fn)(const void *message);
+typedef log_handler_fn (*set_log_handler_fn)(log_handler_fn handler);
+typedef log_handler_fn (*get_log_handler_fn)(void);
+
+/* The leading fields of MuJoCo 4.0's mjLogMessage (mjtype.h): the level (3 = mjLOG_ERROR) and the
+ * one-line subject. */
+typedef struct {
+    int level;
+    int topic;
+    char subject[1024];
+} LogHead;
+
+#define LOG_LEVEL_ERROR 3
+
+static _Thread_local jmp_buf *physics_trap = NULL;
+static _Thread_local log_handler_fn physics_forward = NULL;
+static _Thread_local char physics_error[1024];
+
+static void physics_log(const void *message) {
+    const LogHead *head = (const LogHead *)message;
+    if (head->level != LOG_LEVEL_ERROR || physics_trap == NULL) {
+        if (physics_forward != NULL) {
+            physics_forward(message);
+        }
+        return;
+    }
+    snprintf(physics_error, sizeof physics_error, "%s", head->subject);
+    longjmp(*physics_trap, 1);
+}
+
+static PyObject *physics_period(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (check_nargs(nargs, 5, "physics_period") != 0) {
+        return NULL;
+    }
+    void *fn[3];
+    for (int k = 0; k < 3; k++) {
+        PyObject *item = PySequence_GetItem(args[0], k);
+        if (item == NULL) {
+            return NULL;
+        }
+        fn[k] = PyLong_AsVoidPtr(item);
+        Py_DECREF(item);
+        if (fn[k] == NULL) {
+            if (!PyErr_Occurred()) {
+                PyErr_SetString(PyExc_ValueError, "physics_period: a function address is zero");
+            }
+            return NULL;
+        }
+    }
+    const void *model = PyLong_AsVoidPtr(args[1]);
+    void *data = model == NULL ? NULL : PyLong_AsVoidPtr(args[2]);
+    if (model == NULL || data == NULL) {
+        if (!PyErr_Occurred()) {
+            PyErr_SetString(PyExc_ValueError, "physics_period: model and data addresses must be nonzero");
+        }
+        return NULL;
+    }
+    Arr a[2];
+    memset(a, 0, sizeof a);
+    const Py_ssize_t any1[1] = {-1}, any2[2] = {-1, -1};
+    if (take(args[3], &a[0], 1, any1, 0, "sensordata") || take(args[4], &a[1], 2, any2, 1, "buf")) {
+        release(a, 2);
+        return NULL;
+    }
+    Py_ssize_t rows = a[1].view.shape[0], width = a[0].view.shape[0];
+    if (a[1].view.shape[1] != width || a[0].view.strides[0] != (Py_ssize_t)sizeof(double)
+        || a[1].view.strides[1] != (Py_ssize_t)sizeof(double)) {
+        release(a, 2);
+        PyErr_Format(PyExc_ValueError, "physics_period: buf must have rows of %zd contiguous values (sensordata's "
+                     "length), and sensordata must be contiguous", width);
+        return NULL;
+    }
+    mj_step_fn step = (mj_step_fn)(uintptr_t)fn[0];
+    set_log_handler_fn set_handler = (set_log_handler_fn)(uintptr_t)fn[1];
+    get_log_handler_fn global_handler = (get_log_handler_fn)(uintptr_t)fn[2];
+    const char *sensors = PTR(a[0]);
+    char *out = PTR(a[1]);
+    Py_ssize_t row_stride = a[1].view.strides[0];
+    size_t row_bytes = (size_t)width * sizeof(double);
+    volatile int failed = 0;
+    jmp_buf trap;
+    Py_BEGIN_ALLOW_THREADS
+    log_handler_fn previous = set_handler(physics_log);
+    physics_forward = previous != NULL ? previous : global_handler();
+    physics_trap = &trap;
+    if (setjmp(trap) == 0) {
+        for (Py_ssize_t i = 0; i < rows; i++) {
+            step(model, data);
+            memcpy(out + i * row_stride, sensors, row_bytes);
+        }
+    } else {
+        failed = 1;
+    }
+    physics_trap = NULL;
+    set_handler(previous);
+    Py_END_ALLOW_THREADS
+    release(a, 2);
+    if (failed) {
+        PyErr_Format(PyExc_RuntimeError, "MuJoCo error in mj_step: %s", physics_error);
+        return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
+/* _error_callback(mju_error_address) -> int: the address of an mjcb_control callback that calls MuJoCo's
+ * mju_error with the message "an error raised by a test callback", for tests/test_kernels.py to check
+ * that physics_period raises MuJoCo's errors instead of letting MuJoCo end the process. Tests only. */
+typedef void (*mju_error_fn)(const char *format, ...);
+static mju_error_fn test_mju_error = NULL;
+
+static void test_error_callback(const void *model, void *data) {
+    (void)model;
+    (void)data;
+    if (test_mju_error != NULL) {
+        test_mju_error("%s", "an error raised by a test callback");
+    }
+}
+
+static PyObject *error_callback(PyObject *self, PyObject *arg) {
+    (void)self;
+    void *address = PyLong_AsVoidPtr(arg);
+    if (address == NULL) {
+        if (!PyErr_Occurred()) {
+            PyErr_SetString(PyExc_ValueError, "_error_callback: mju_error's address must be nonzero");
+        }
+        return NULL;
+    }
+    test_mju_error = (mju_error_fn)(uintptr_t)address;
+    return PyLong_FromVoidPtr((void *)(uintptr_t)&test_error_callback);
+}
+
 /* ------------------------------------------------------------------ module */
 
 static PyMethodDef methods[] = {
@@ -869,6 +1022,9 @@ static PyMethodDef methods[] = {
      "Register an MjData whose hips the trunk balance callback drives."},
     {"balance_unregister", balance_unregister, METH_O, "Forget a registered MjData (by address)."},
     {"balance_callback", balance_callback, METH_NOARGS, "The trunk balance callback's address."},
+    {"physics_period", (PyCFunction)(void (*)(void))physics_period, METH_FASTCALL,
+     "The period's MuJoCo steps, each followed by the copy of its sensor data."},
+    {"_error_callback", error_callback, METH_O, "A control callback that raises a MuJoCo error (tests only)."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -473,7 +473,7 @@ class GaitPlanner:
         """Called after every look at a landed foot (``_reanchor``) with a copy of the footfall as it was
         planned, the footfall as it is now (moved or not), and where the ankle landed relative to its planned
         place (m, forward positive). None (the default): nothing is called. For measurements and tests, which
-        cannot wrap the planner's methods where it runs compiled (``olive_bench/sim/native.py``)."""
+        cannot wrap the planner's methods where it runs compiled (``olive_bench/native.py``)."""
         g = user.gait
         self.level_step_s = 60.0 / g.cadence_spm
         self.level_step_m = g.speed_mps * self.level_step_s

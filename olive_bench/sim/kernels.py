@@ -16,6 +16,9 @@ same bits (``benchmarks/kernel_exactness.py``).
 
 from __future__ import annotations
 
+import ctypes
+import functools
+import glob
 import os
 import warnings
 from types import ModuleType
@@ -47,3 +50,32 @@ kernels = _load(os.environ.get(KERNELS_ENV, "auto") or "auto")
 """The compiled kernels module, or None where the NumPy references run."""
 KERNEL_BACKEND = "numpy" if kernels is None else "compiled"
 """Which implementation runs: ``"compiled"`` or ``"numpy"``."""
+
+
+MUJOCO_FUNCTIONS = ("mj_step", "_mjPRIVATE_setTlsLogHandler", "_mjPRIVATE_getGlobalLogHandler")
+"""The functions of MuJoCo's C library that ``kernels.physics_period`` calls: the physics step, and the
+two of MuJoCo 4.0's log API with which the Python bindings, too, trap MuJoCo's errors."""
+
+
+@functools.cache
+def mujoco_functions() -> tuple[int, int, int] | None:
+    """The addresses of ``MUJOCO_FUNCTIONS`` in the MuJoCo library that the ``mujoco`` package loaded, or
+    None where the kernels are not built or the library or a function is not found (the simulator then
+    steps the physics through ``mujoco.mj_step``)."""
+    if kernels is None:
+        return None
+    import mujoco
+
+    folder = os.path.dirname(mujoco.__file__)
+    found = sorted(glob.glob(os.path.join(folder, "libmujoco.so*")) + glob.glob(os.path.join(folder, "libmujoco*.dylib"))
+                   + glob.glob(os.path.join(folder, "mujoco.dll")))
+    if not found:
+        return None
+    try:
+        library = ctypes.CDLL(found[0])  # the loaded library: the same file, so the same handle and globals
+        addresses = tuple(ctypes.cast(getattr(library, name), ctypes.c_void_p).value for name in MUJOCO_FUNCTIONS)
+    except (OSError, AttributeError):
+        return None
+    if not all(addresses):
+        return None
+    return addresses  # type: ignore[return-value]

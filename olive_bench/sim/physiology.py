@@ -23,6 +23,7 @@ hip's capacity depends on the torque's direction: its flexors are about half as 
 from __future__ import annotations
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 from olive_bench.sim.kernels import kernels
 
@@ -101,6 +102,7 @@ _INV_ETA_POSITIVE = 1.0 / ETA_POSITIVE
 _NET_WORK_COST = (1.0 - METABOLIC_SCALE) / NET_WORK_EFFICIENCY
 
 
+@mypyc_attr(serializable=True)
 class EffortModel:
     """Metabolic rate, activations and fatigue of one user."""
 
@@ -131,6 +133,8 @@ class EffortModel:
         self.net_power_w = 0.0
         """Net mechanical power of the user's joint torques (W, all joints and sides), low-passed over
         ``NET_WORK_FILTER_S``; zero at a reset, so the first seconds of a session cost a little less."""
+        self.net_work_rate = 0.0
+        """Metabolic rate (W/kg) of the net-work term in the last control period (part of ``step``'s rate)."""
         self.reference_net_power_w = 0.0
         """Mean of ``net_power_w`` (W) in this user's own unassisted level walking: the net-work term charges
         only the low-passed net power above it. Zero (the default, and during the practice walk that
@@ -182,7 +186,8 @@ class EffortModel:
         over joints and sides) and return the metabolic rate (W/kg) of its part above
         ``reference_net_power_w``."""
         self.net_power_w += (net_power_w - self.net_power_w) * (dt / NET_WORK_FILTER_S)
-        return _NET_WORK_COST * max(self.net_power_w - self.reference_net_power_w, 0.0) / self.mass_kg
+        self.net_work_rate = _NET_WORK_COST * max(self.net_power_w - self.reference_net_power_w, 0.0) / self.mass_kg
+        return self.net_work_rate
 
     def _step_reference(self, tau: np.ndarray, tau_servo: np.ndarray, omega: np.ndarray, dt: float
                         ) -> tuple[float, np.ndarray, np.ndarray, float]:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
 from olive_bench.sim.kernels import kernels
 
@@ -61,6 +62,7 @@ def _quantise(x: float, step: float) -> float:
     return round(x / step) * step if math.isfinite(x) else x
 
 
+@mypyc_attr(serializable=True)
 class EmgSynthesizer:
     """Eight-channel surface EMG envelope from joint-level activations.
 
@@ -181,6 +183,7 @@ class EmgSynthesizer:
         return np.array(out)
 
 
+@mypyc_attr(serializable=True)
 class DeviceSensors:
     """IMU, encoder and vibration processing of the raw 1 kHz physics samples."""
 

@@ -28,7 +28,7 @@ from mypy_extensions import mypyc_attr
 from olive_bench.sim import memory_store
 from olive_bench.sim.gait_events import FootLoads
 from olive_bench.sim.human import BASE_LEARNING_RATE, GaitPlanner, GaitTargets, MotorMemory
-from olive_bench.sim.kernels import kernels
+from olive_bench.sim.kernels import kernels, mujoco_functions
 from olive_bench.sim.model import (
     GRAVITY_MPS2,
     TIMESTEP_S,
@@ -316,6 +316,11 @@ class ExoSimulator:
         """Learning rate of the user's habitual torque pattern: zero except while warming up."""
         self.last_targets: GaitTargets | None = None
         """The gait planner's set-points for the last control period (None before the first step)."""
+        self.physics_in_c = mujoco_functions() is not None
+        """Whether the period's physics steps run in the compiled kernel (``kernels.physics_period``, where
+        the kernels are built, MuJoCo's C functions were found and the trunk balance runs in its compiled
+        callback), else through ``mujoco.mj_step``, as code that wraps ``mujoco.mj_step`` to time it needs
+        (set it to False there). The same results."""
 
     # ------------------------------------------------------------------ helpers (named access)
     def pelvis_state(self) -> np.ndarray:
@@ -537,7 +542,11 @@ class ExoSimulator:
         sensordata = d.sensordata
         mj_step = mujoco.mj_step
         balance = self._balance
-        if balance.compiled:  # the balance runs inside mj_step
+        if self.physics_in_c and balance.compiled:  # the balance runs inside mj_step, and the loop in C
+            functions = mujoco_functions()
+            assert functions is not None and kernels is not None
+            kernels.physics_period(functions, m._address, d._address, sensordata, buf)
+        elif balance.compiled:  # the balance runs inside mj_step
             for i in range(SUBSTEPS):
                 mj_step(m, d)
                 buf[i] = sensordata
