@@ -281,10 +281,10 @@ def test_the_physics_loop_in_c_gives_the_python_loops_bits() -> None:
 
 
 _MUJOCO_ERROR = textwrap.dedent("""
-    import ctypes, glob, json, os
+    import ctypes, json
     import mujoco, numpy as np
-    from olive_bench.sim.kernels import kernels, mujoco_functions
-    library = ctypes.CDLL(sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*")))[0])
+    from olive_bench.sim.kernels import kernels, mujoco_functions, mujoco_library
+    library = mujoco_library()
     callback = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(
         kernels._error_callback(ctypes.cast(library.mju_error, ctypes.c_void_p).value))
     model = mujoco.MjModel.from_xml_string(

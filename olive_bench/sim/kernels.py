@@ -58,23 +58,31 @@ two of MuJoCo 4.0's log API with which the Python bindings, too, trap MuJoCo's e
 
 
 @functools.cache
-def mujoco_functions() -> tuple[int, int, int] | None:
-    """The addresses of ``MUJOCO_FUNCTIONS`` in the MuJoCo library that the ``mujoco`` package loaded, or
-    None where the kernels are not built or the library or a function is not found (the simulator then
-    steps the physics through ``mujoco.mj_step``)."""
-    if kernels is None:
-        return None
+def mujoco_library() -> ctypes.CDLL | None:
+    """The MuJoCo C library that the ``mujoco`` package loaded (opened again from the same file, so the same
+    handle and globals), or None where it is not found."""
     import mujoco
 
     folder = os.path.dirname(mujoco.__file__)
     found = sorted(glob.glob(os.path.join(folder, "libmujoco.so*")) + glob.glob(os.path.join(folder, "libmujoco*.dylib"))
                    + glob.glob(os.path.join(folder, "mujoco.dll")))
-    if not found:
+    try:
+        return ctypes.CDLL(found[0]) if found else None
+    except OSError:
+        return None
+
+
+@functools.cache
+def mujoco_functions() -> tuple[int, int, int] | None:
+    """The addresses of ``MUJOCO_FUNCTIONS`` in ``mujoco_library()``, or None where the kernels are not built
+    or the library or a function is not found (the simulator then steps the physics through
+    ``mujoco.mj_step``)."""
+    library = mujoco_library() if kernels is not None else None
+    if library is None:
         return None
     try:
-        library = ctypes.CDLL(found[0])  # the loaded library: the same file, so the same handle and globals
         addresses = tuple(ctypes.cast(getattr(library, name), ctypes.c_void_p).value for name in MUJOCO_FUNCTIONS)
-    except (OSError, AttributeError):
+    except AttributeError:
         return None
     if not all(addresses):
         return None
