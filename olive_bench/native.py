@@ -16,6 +16,12 @@ once, when ``olive_bench`` is first imported:
   calls its own methods directly. ``GaitPlanner.reanchor_observer``, ``ExoSimulator.last_targets`` and
   ``EffortModel.net_work_rate`` expose what tests and measurements used to record by wrapping methods.
 
+Module-level constants in these modules are declared ``Final`` where they can be: compiled code then
+reads them as C constants, not by a lookup in the module's dictionary at every use. Two kinds stay
+plain: tuples of floats (mypyc 2.5 raises ``NameError: value for final name ... was not set`` when
+compiled code reads a ``Final`` one), and the constants that tests change with ``monkeypatch`` (compiled
+code would not see the change of a ``Final``).
+
 A compiled module is current when its source file still has the SHA-256 that ``setup.py`` recorded in
 ``sim/_native_sources.json`` when it compiled it: an editable install keeps the compiled modules of its
 last build, so an edited source runs as Python (with the warning) until the next

@@ -10,6 +10,7 @@ modules (``olive_bench/native.py``); the environment class itself stays Python, 
 from __future__ import annotations
 
 import math
+from typing import Final
 
 import numpy as np
 from mypy_extensions import mypyc_attr
@@ -17,22 +18,22 @@ from mypy_extensions import mypyc_attr
 from olive_bench.sim.kernels import kernels
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, StepOutput
 
-_ACC = np.array([0, 1, 2, 6, 7, 8])
-_FORWARD_ACC = np.array([0, 6])
-REWARD_TERMS = ("emg_decrease", "effort_proxy", "stability")
+_ACC: Final = np.array([0, 1, 2, 6, 7, 8])
+_FORWARD_ACC: Final = np.array([0, 6])
+REWARD_TERMS: Final = ("emg_decrease", "effort_proxy", "stability")
 DEFAULT_REWARD_WEIGHTS = (0.4, 0.3, 0.3)
-EMG_DELTA_SCALE = 0.002
+EMG_DELTA_SCALE: Final = 0.002
 """Step-to-step change of the smoothed mean EMG (MVC) that maps to 0.5 + 0.5 tanh(1) in the EMG term."""
-IMU_VARIANCE_REF = 25.0
+IMU_VARIANCE_REF: Final = 25.0
 """Thigh accelerometer-magnitude variance ((m/s^2)^2) that saturates the effort proxy's IMU part."""
-SWAY_REF = 4.0
+SWAY_REF: Final = 4.0
 """RMS forward acceleration deviation (m/s^2) that saturates the stability term's CoM part."""
-SMOOTHING_S = 0.5
+SMOOTHING_S: Final = 0.5
 """Time constant of the running sensor averages used by the reward (s)."""
-_SMOOTHING_GAIN = 1.0 - math.exp(-CONTROL_PERIOD_S / SMOOTHING_S)
-HIP_RANGE_MEMORY_S = 1.5
+_SMOOTHING_GAIN: Final = 1.0 - math.exp(-CONTROL_PERIOD_S / SMOOTHING_S)
+HIP_RANGE_MEMORY_S: Final = 1.5
 """Time constant over which the running hip range forgets old extremes (s)."""
-_RANGE_DECAY = 1.0 - math.exp(-CONTROL_PERIOD_S / HIP_RANGE_MEMORY_S)
+_RANGE_DECAY: Final = 1.0 - math.exp(-CONTROL_PERIOD_S / HIP_RANGE_MEMORY_S)
 
 
 def _imu_statistics(imu: np.ndarray) -> tuple[float, float]:

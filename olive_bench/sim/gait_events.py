@@ -19,15 +19,16 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from itertools import pairwise
+from typing import Final
 
 import mujoco
 import numpy as np
 from mypy_extensions import mypyc_attr
 
-CONTACT_THRESHOLD_N = 20.0
+CONTACT_THRESHOLD_N: Final = 20.0
 """Normal force (N) above which a foot counts as loaded. Force-plate event detection uses thresholds
 of about 10-50 N (unverified typical values); 20 N is about 3 % of the lightest user's weight."""
-MIN_UNLOADED_S = 0.25
+MIN_UNLOADED_S: Final = 0.25
 """A foot must have been unloaded this long (s) before a load starts a new cycle. Shorter unloaded
 spells are the rebound of a landing, not a swing. Measured on flat ground (``benchmarks/contact_spells.py``:
 nine users, zero torque, 25 s after 5 s, seed 0): rebounds last at most 0.15 s (the hemiparetic user's

@@ -29,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Sequence
+from typing import Final
 
 import numpy as np
 from mypy_extensions import mypyc_attr
@@ -38,23 +39,23 @@ from olive_bench.sim.terrain import GAIT_MODES, Terrain
 from olive_bench.specs import SEGMENT_KINDS, UserSpec
 
 _SLOPE, _STAIRS, _COBBLES = (SEGMENT_KINDS.index(k) for k in ("slope", "stairs", "cobbles"))
-_STAIR_MODES = (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("stairs_down"))
-_SLOPE_UP = GAIT_MODES.index("slope_up")
-_STAIRS_DOWN = GAIT_MODES.index("stairs_down")
-_RE_ANCHOR_AT_STRIKE_MODES = (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("slope_down"))
+_STAIR_MODES: Final = (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("stairs_down"))
+_SLOPE_UP: Final = GAIT_MODES.index("slope_up")
+_STAIRS_DOWN: Final = GAIT_MODES.index("stairs_down")
+_RE_ANCHOR_AT_STRIKE_MODES: Final = (GAIT_MODES.index("stairs_up"), GAIT_MODES.index("slope_down"))
 """Gait modes whose footfalls are re-anchored at the planned strike even with the foot in the air
 (``LATE_LANDING_UNTIL``)."""
-PHASE_BINS = 50
+PHASE_BINS: Final = 50
 """Phase resolution of the user's learned torque patterns (bins per stride)."""
-MAX_PELVIS_VERTICAL_SPEED = 0.3
+MAX_PELVIS_VERTICAL_SPEED: Final = 0.3
 """Largest rate of the pelvis height reference (m/s): the body rises onto a higher foot gradually."""
-PITCH_TIME_CONSTANT_S = 0.4
+PITCH_TIME_CONSTANT_S: Final = 0.4
 """Time constant of trunk lean changes between gait modes (s)."""
-LOWERING_START = 0.7
+LOWERING_START: Final = 0.7
 """Swing phase from which the body is lowered towards a lower landing (stairs and slopes down)."""
-DESCENT_AIM_SHORT_M = 0.0
+DESCENT_AIM_SHORT_M: Final = 0.0
 """Going down stairs the swing foot aims this far behind its foothold: the leg's momentum carries it on."""
-DESCENT_CARRY_UNTIL = 0.7
+DESCENT_CARRY_UNTIL: Final = 0.7
 """Going down stairs the swing foot is carried forward over its tread until this fraction of the swing (from
 pre-swing to the planned strike) and lowered from the start of the swing (``DESCENT_LOWER_FROM``), along
 a line from its tread to the next plus the mode's clearance at mid-swing, never closer to the stairs below
@@ -67,22 +68,22 @@ path P1's swing hip peaks at 48-54 deg in a down flight, which cost 5.8 W/kg on 
 (Older 5.5). Carried until 0.8 instead, the foot lagged its path and P1's down flights cost 10 W/kg; carried
 until 0.45 and lowered from 0.15 of the swing, the hip still peaked at 71 deg (7.0 W/kg). With it, a longer
 foot lands close to the riser behind it (``REANCHOR_MAX_RISE_M``)."""
-DESCENT_LOWER_FROM = 0.0
+DESCENT_LOWER_FROM: Final = 0.0
 """Fraction of the swing from which the descending swing foot's path heads down (see ``DESCENT_CARRY_UNTIL``).
 Before 2026-12-24 it was 0.45, with the foot first lifted above its tread and carried over it; with that
 carry ending at 0.7 and the lowering from 0.45 the foot, lagging its path, came down on the nosing of the
 tread above: with the re-anchoring at the foot's landing (``LATE_LANDING_UNTIL``) 8-26 of 27-29 such
 footfalls a minute were still re-planned one tread up for P2, P4, P5, P6 and HeavyTall."""
-FOOTHOLD_MARGIN_M = 0.01
+FOOTHOLD_MARGIN_M: Final = 0.01
 """Clear flat surface a foothold needs beyond the foot's contact spheres, front and back (m)."""
-RESET_LEAD_S = 0.1
-RESET_STEP_S = 0.01
+RESET_LEAD_S: Final = 0.1
+RESET_STEP_S: Final = 0.01
 """A reset follows the plan from ``RESET_LEAD_S`` before the start in steps of ``RESET_STEP_S`` (s) (the
 control period), so that the start pose and joint rates are those of walking at the start instant, and
 the trailing leg's swing begins from its stance pose and rates. Without it the swing began from a zero
 pose at rest, 0.1 s after every reset the swing's clearance search raised P1's left knee set-point by
 0.47 rad in one control period, and the hip servo gave 378 Nm (a metabolic rate of 112 W/kg)."""
-LATE_LANDING_UNTIL = 0.25
+LATE_LANDING_UNTIL: Final = 0.25
 """A foot still in the air at its planned heel strike is re-anchored where it lands, when it carries
 ``EARLY_STRIKE_LOAD_FRACTION`` of body weight, up to this phase of its cycle, instead of where it is at
 the planned strike; on every kind of ground but a stair ascent, where the swing foot is placed onto its
@@ -106,7 +107,7 @@ load there made up to 40 of a user's 35-51 descent landings of a minute lift off
 (P1 36 of 40, P4 40 of 40, Hemiparetic 0 of 51), against 0-2 when re-anchored at the planned strike,
 and P1's descent cost 5.43 W/kg against 4.77 over 70 s (zero torque, seed 0; ``benchmarks/torque_spikes.py``
 counts these re-lifts; ``tests/test_slope_landings.py``)."""
-SLOPE_UP_DESCENT_MPS = 0.3
+SLOPE_UP_DESCENT_MPS: Final = 0.3
 """Going up a slope, from mid-swing the swing foot's lowest sole point stays at least this speed (m/s)
 times the gait-clock time left to its planned strike above the surface (and no higher than the swing's
 clearance demands): it comes down onto the rising ground from above, as on level ground. Without it the
@@ -119,10 +120,10 @@ users' hip torque spikes (above 4 Nm/kg) on the slope fell from 405 to 42 a minu
 form of the rule that began at 0.8 of the cycle: 0.2 and 0.15 m/s left P3, P5 and P6 bouncing (15-50
 of 49-55 landings); with 0.4 the feet landed 1-3 cm past their footholds and eight users' spikes rose
 to 13-57 a minute (1-15 at 0.3). A modelling choice, not a measured human value."""
-MAX_REANCHOR_M = 0.15
+MAX_REANCHOR_M: Final = 0.15
 """Largest correction of a footfall to where the foot really landed (m)."""
-REANCHOR_THRESHOLD_M = 0.01
-REANCHOR_MAX_RISE_M = 0.05
+REANCHOR_THRESHOLD_M: Final = 0.01
+REANCHOR_MAX_RISE_M: Final = 0.05
 """A descending footfall re-anchored where its foot landed may not rise by more than this above its plan
 (m) unless the foot stands on the tread above (``REANCHOR_CONTACT_TOLERANCE_M``): a foot loaded on its own
 tread whose pose one tread up only means that its heel's footprint (``_foot_pose_on_ground``) reaches the
@@ -136,7 +137,7 @@ under the foot's own landed x (its full move back, up to ``MAX_REANCHOR_UP_M``),
 pose ``MAX_REANCHOR_M`` back: compared with the latter (3654a11, reverted), a foot straddling a landing's
 edge, its contacts 28.5 cm up, was re-planned two treads up at every step, and Older stood still at the top
 of a descent for the last 4 of 10 minutes under adversarial torque."""
-REANCHOR_CONTACT_TOLERANCE_M = 0.02
+REANCHOR_CONTACT_TOLERANCE_M: Final = 0.02
 """A descending foot stands on the tread above its plan, and is re-anchored there despite
 ``REANCHOR_MAX_RISE_M`` (by up to ``MAX_REANCHOR_UP_M``), when its contacts (their height weighted by their
 normal forces, ``FootLoads.loads_and_heights``) are less than this (m) below that tread's surface. On stairs
@@ -144,12 +145,12 @@ with a 0.17 m rise a foot standing up there touches at +16.8 to +16.9 cm above i
 against the riser behind its own tread at +2 to +12 cm. With 0.05 m a heel touching the riser at +11.7 cm
 counted as standing up there: P5's down flights in section 5b's dither runs cost up to 11.4 W/kg (5.8-6.1
 otherwise; ``benchmarks/stair_flights.py --seeds 0,1,2``)."""
-MAX_REANCHOR_UP_M = 0.60
+MAX_REANCHOR_UP_M: Final = 0.60
 """Largest backward move (m) of a descending footfall re-anchored onto a tread above, to where its foot
 stands (two treads; other re-anchorings move by at most ``MAX_REANCHOR_M``). With 0.30 m a foot that stood
 two treads up was re-planned one tread up: Hemiparetic's down flight cost 20.0 W/kg in a stairs run (zero
 torque, section 5b's seed 0), with each footfall of one leg re-planned 30 cm back at every step."""
-REANCHOR_STEP_M = 0.01
+REANCHOR_STEP_M: Final = 0.01
 SWING_LIFT_RISE_PER_STEP, SWING_LIFT_FALL_PER_STEP = 1.5, 0.75
 """Largest change per control step of a level swing's clearance lift, in tries of the clearance search
 (hip +0.02, knee +0.04 rad each): the lift follows the wanted number of tries at these rates, so that the
@@ -166,13 +167,13 @@ STAIR_REACH_SOFT_FROM = 0.95
 """Fraction of the leg's length beyond which a stair swing's ankle target is eased towards the hip
 (``_within_reach``), so that it nears the inverse kinematics' reach limit (``IK_REACH``) smoothly: where
 the target crossed that limit the knee's set-point kinked, 60 % of the kinks left in stair swings."""
-IK_REACH = 0.9995
+IK_REACH: Final = 0.9995
 """Largest hip-to-ankle distance the inverse kinematics puts a leg at, as a fraction of its length."""
-REANCHOR_BLEND_S = 0.3
+REANCHOR_BLEND_S: Final = 0.3
 """Time constant over which the pelvis reference blends onto a re-anchored plan (s)."""
-EARLY_STRIKE_FROM = 0.8
-EARLY_STRIKE_BEFORE = 0.9
-EARLY_STRIKE_LOAD_FRACTION = 0.2
+EARLY_STRIKE_FROM: Final = 0.8
+EARLY_STRIKE_BEFORE: Final = 0.9
+EARLY_STRIKE_LOAD_FRACTION: Final = 0.2
 """A swing foot that carries more than this fraction of body weight between ``EARLY_STRIKE_FROM`` and
 ``EARLY_STRIKE_BEFORE`` of its planned cycle (terminal swing, more than 10 % of a cycle before its
 planned strike) has landed: its step ends there, and the plan goes on from where and when the foot
@@ -182,15 +183,15 @@ touches crept from 0.92 to 0.84 of the cycle, its steps shrank to 5 cm and its w
 0.08 m/s. Later touches are left to the planned strike, which follows within 100 ms: on level ground
 P5's foot touches at 0.91-0.97 of its cycle, and ending those steps too (with the bound at 0.95)
 nearly doubled P5's net metabolic rate on flat ground (1.99 to 3.95 W/kg over 30 s)."""
-MAX_STEP_LENGTHENING_M = 0.12
+MAX_STEP_LENGTHENING_M: Final = 0.12
 """Largest increase of step length from one step to the next on level ground (m)."""
-MAX_STEP_SHORTENING_M = 0.25
-APPROACH_STEPS = 3
+MAX_STEP_SHORTENING_M: Final = 0.25
+APPROACH_STEPS: Final = 3
 """A walker adjusts its step length to arrive at a stair ascent (``APPROACH_TOE_GAP_M``) once the foothold
 it aims for is at most this many of its steps ahead (plus half a step): ``GaitPlanner._approach_step``.
 People regulate their step length over the last steps before stairs and obstacles they see coming
 (unverified). The step change bounds (``MAX_STEP_LENGTHENING_M``, ``MAX_STEP_SHORTENING_M``) still apply."""
-APPROACH_TOE_GAP_M = 0.12
+APPROACH_TOE_GAP_M: Final = 0.12
 """Gap (m) the approach leaves between the front of the last level foot (its ball sphere) and the first
 riser of an ascent. Without the approach the last level foothold fell wherever the step cycle put it.
 P1's flights (zero torque, stairs, 130 s, section 5b's seeds 0-2) cost 4.6-4.8 W/kg when that foot
@@ -201,11 +202,11 @@ single stairs run moved by up to 3 % under a 1 % torque dither. 0.12 m puts P1's
 riser, inside the good range; with it all 24 flights cost 4.6-4.8 W/kg, and over the nine users and
 those three seeds the stairs run's apparent change under the dither fell from 2.3 % to 1.2 % on
 average (absolute). A modelling choice, not a measured human value."""
-MAX_STEP_TIME_CHANGE_S = 0.05
+MAX_STEP_TIME_CHANGE_S: Final = 0.05
 """Largest change of step time from one step to the next (s), from the last step's actual time: after a
 step that an early strike cut short, the next one is quick too (a recovery step). Steps lengthen back
 faster after a step that ended on plan (``MAX_STEP_TIME_RECOVERY_S``)."""
-MAX_STEP_TIME_RECOVERY_S = 0.15
+MAX_STEP_TIME_RECOVERY_S: Final = 0.15
 """Largest lengthening of step time (s) after a step that ended on plan; after a step cut short by an
 early strike it is ``MAX_STEP_TIME_CHANGE_S``. So one quick recovery step follows a stumble, and then the
 user returns to their own cadence within two or three steps instead of 0.05 s per step. With the slow
@@ -225,7 +226,7 @@ seeds 0-2, ``benchmarks/guide_catch.py``); with it only within a mode, 0.53 m/s 
 HeavyTall. Over all 81 runs of stairs, course and slope the slowest windows rose from 0.28 to 0.33 m/s
 (stairs) and 0.09 to 0.44 m/s (course); one run got slower by more than 0.05 m/s on stairs (HeavyTall,
 seed 1: 0.51 to 0.33) and one on the course (Older, seed 0: 0.53 to 0.47)."""
-MIN_STEP_TIME_FRACTION = 0.5
+MIN_STEP_TIME_FRACTION: Final = 0.5
 """No planned step is quicker than this fraction of the user's own step time for its gait mode. Without
 the floor, steps that each end early ratchet down: under adversarial torque on the course P1's early
 strikes came 0.13-0.17 s apart (94 in 28.8 s, against 3 at zero torque) until it fell at the first
@@ -234,9 +235,9 @@ step time) P5's steps on the 8 deg ascent shrank by 3 cm a step after its first 
 walk stalled at 0.13 m/s, and with the floor at 0.8 P3, P5 and P6 stalled on flat ground under
 adversarial torque (P3: steps of 5 cm every 0.28 s at 0.15 m/s for 10 min). At 0.5 and 0.6 all of
 them walk; 0.5 gave the faster walks. A modelling bound, not a measured human one."""
-PELVIS_LEAD = 0.6
+PELVIS_LEAD: Final = 0.6
 """At a heel strike the pelvis is this fraction of the step from the trailing to the leading ankle."""
-KNEE_REACH = 0.992
+KNEE_REACH: Final = 0.992
 """Hip-to-ankle distance at mid-stance as a fraction of the straight leg: 14.5 deg of knee flexion
 (2 acos(0.992)) with this model's thigh and shank, 0.245 and 0.246 of body height."""
 SWING_CLEARANCE_M = (0.03, 0.07, 0.06, 0.04, 0.04)
@@ -245,25 +246,25 @@ clearance on level ground is 1-2 cm (SIM_NOTES.md); 3 cm is used on level ground
 terrain (see ``STEADY_LEVEL_CLEARANCE_M`` for the rest): with 2 cm everywhere the walker stumbled on the
 course's stair-top landing in 15 of 27 zero-torque runs of 40 s (9 users x 3 seeds), against 4 of 27
 with 3 cm everywhere."""
-STEADY_LEVEL_CLEARANCE_M = 0.02
+STEADY_LEVEL_CLEARANCE_M: Final = 0.02
 """Swing clearance (m) on level ground with no change of ground within ``STEADY_MARGIN_M`` of the step:
 people lift their feet higher near a change of ground they see coming or have just left. With it the
 swing hip peak of steady level walking is about 40 deg (DOMAIN.md section 1)."""
-STEADY_MARGIN_M = 1.5
+STEADY_MARGIN_M: Final = 1.5
 """How far behind a level step's take-off and past its landing the ground must stay the same segment for
 the steady clearance (m)."""
-COBBLES_CLEARANCE_M = 0.05
+COBBLES_CLEARANCE_M: Final = 0.05
 """Minimum sole clearance in swing over cobblestones (m): people lift their feet higher on rough ground."""
-STAIR_CADENCE_SCALE = 0.78
+STAIR_CADENCE_SCALE: Final = 0.78
 """Stair cadence relative to level cadence (about 90 vs 115 steps/min)."""
-SLOPE_CADENCE_SCALE = 0.95
-SLOPE_STEP_SCALE = 0.85
+SLOPE_CADENCE_SCALE: Final = 0.95
+SLOPE_STEP_SCALE: Final = 0.85
 """Step length on slopes relative to level ground (shorter steps up and down an incline)."""
-BASE_LEARNING_RATE = 0.06
+BASE_LEARNING_RATE: Final = 0.06
 """Fraction of the servo torque at a phase moved into the learned feedforward per visit."""
-PUSH_LEARNING_SCALE = 0.1
+PUSH_LEARNING_SCALE: Final = 0.1
 """Horizontal push learned per unit of the guide's forward force, relative to the torque learning rate."""
-RETENTION_LOSS = 1.0
+RETENTION_LOSS: Final = 1.0
 """Forgetting of the practised pattern per unit of its learning step. Each practice step first scales the
 learned torques (and the push and lift) by ``1 - RETENTION_LOSS * step`` and then adds ``step`` times the
 error, the retention-and-learning form of the state-space models of motor adaptation (Smith et al. 2006,
@@ -272,7 +273,7 @@ learning to forgetting is that of the slow process quoted from that paper (reten
 0.004 per trial; not re-checked against the paper here). Without forgetting practice did not converge:
 a joint servo in a closed chain (foot on the ground, pelvis on the guide) keeps an error that no learned
 torque removes, and P1's hip pattern grew from 17 to 52 Nm RMS between one and three laps of practice."""
-PIVOT_ABOVE_HIP = 0.06
+PIVOT_ABOVE_HIP: Final = 0.06
 """Height of the virtual pivot above the hips, as a fraction of body height (0.10 m for 1.65 m; this model's
 whole-body centre of mass is 0.04 m above the hips for P1). In walking the ground reaction forces point
 at a point above the centre of mass (Maus et al. 2010; Vielemeyer et al. 2023, PLoS ONE 18:e0292874); the
@@ -281,16 +282,16 @@ height is a modelling choice, not a measured value. Measured with ``benchmarks/v
 flexor moment peak 0.34 Nm/kg with the pivot at the hips, 0.43 at 0.10 m, 0.51 at 0.20 m (normative
 0.62-1.19, DOMAIN.md section 2); section 3's assisted effort reduction 8.2, 12.1 and 5.5 % (bound 8 %).
 0.06 trades the first against the second."""
-LANDING_PITCH_RAD = 0.15
+LANDING_PITCH_RAD: Final = 0.15
 """Foot pitch (toe up) at heel strike on level ground."""
-FOREFOOT_PITCH_RAD = 0.2
+FOREFOOT_PITCH_RAD: Final = 0.2
 """On stairs the forefoot lands first (Riener 2002): foot pitch (toe down) at touch-down."""
-TOE_OFF_PITCH_RAD = -0.8
+TOE_OFF_PITCH_RAD: Final = -0.8
 """Foot pitch (toe down) at lift-off."""
-HEEL_RISE_LEAD = 0.25
+HEEL_RISE_LEAD: Final = 0.25
 """The stance heel starts to rise this fraction of the gait cycle before toe-off (at 35 % of the cycle for a
 stance fraction of 0.60; normative heel-off about 30-40 %, Perry and Burnfield 2010)."""
-HEEL_RISE_EXPONENT = 2.0
+HEEL_RISE_EXPONENT: Final = 2.0
 """The heel rises as ``smooth5(u) ** HEEL_RISE_EXPONENT`` of the way from heel-off (u = 0) to toe-off (u = 1):
 slowly at first, then quickly in pre-swing, so the hip keeps extending until about the other foot's heel
 strike. Until 2026-12-24 the lead was 0.22 and the rise linear (exponent 1): P1's peak hip extension came
@@ -310,11 +311,11 @@ level ground there, P1's descending feet were re-anchored one tread up (+0.16 m)
 in place of about one flight's 1.36 (``tests/test_lift_work.py``)."""
 _TRUNK_LEAN_RAD = (0.0, 0.08, -0.03, 0.06, -0.04)
 """Extra forward lean of the pelvis per gait mode (rad)."""
-_KNEE_PEAK_RAD = tuple(np.radians([62.0, 95.0, 85.0, 66.0, 60.0]))
+_KNEE_PEAK_RAD: Final = tuple(np.radians([62.0, 95.0, 85.0, 66.0, 60.0]))
 """Peak swing knee flexion per gait mode (DOMAIN.md section 1: level 59-65 deg, stairs about 90-100)."""
-_HIP_OVERSHOOT_RAD = np.radians(3.0)
+_HIP_OVERSHOOT_RAD: Final = np.radians(3.0)
 """Late-swing hip flexion beyond the landing angle."""
-HIP_PEAK_PHASE = 0.88
+HIP_PEAK_PHASE: Final = 0.88
 """Phase of the swing hip's flexion peak, the same for every user (DOMAIN.md section 1: 87-90 %); the
 gait trait ``swing_timing`` moves the knee's peak only. Until 2026-12-23 it moved the hip's too: P6's peak
 at 0.92 left its hip retracting at the planned strike, 2 deg more flexed than its landing angle, and the
@@ -323,7 +324,7 @@ without this left P6 landing 4.8 cm past it at 4.26 W/kg net; with both, 1.2 cm 
 torque, 60 s; 4.84 W/kg before either)."""
 _SWING_START_RATE = (4.0, 6.0, 2.0)
 """Largest joint rates (rad/s, hip, knee, ankle) carried from stance into the swing path."""
-LANDING_BLEND_S = 0.04
+LANDING_BLEND_S: Final = 0.04
 """Time constant (s) over which a landing leg's set-points pass from the swing path's last set-points to
 the stance pose. At the planned strike the stance pose (inverse kinematics from the pelvis reference)
 differs from where the joint-space swing path ended (P1 on flat ground: hip +2.5 deg, knee +6.8 deg), and
@@ -335,14 +336,14 @@ already touched down (``GaitPlanner._loaded``): blending a foot still in the air
 held it up, and P6 (which lands 1-6 % of a cycle late) lifted off again after 32 of 55 landings instead
 of 1 in 30 s and stalled under one sweep profile. Not on stair treads: a stair swing is placed by the
 same inverse kinematics as the stance that follows."""
-_ANKLE_SWING_RAD = np.radians(8.0)
+_ANKLE_SWING_RAD: Final = np.radians(8.0)
 """Ankle dorsiflexion at mid-swing for toe clearance."""
-_ANKLE_PUSH_OFF_RAD = np.radians(-15.0)
+_ANKLE_PUSH_OFF_RAD: Final = np.radians(-15.0)
 """Ankle plantarflexion at toe-off (DOMAIN.md section 1: -11 to -20 deg at 62-68 %)."""
 _ZERO3 = (0.0, 0.0, 0.0)
 _Joints = tuple[float, float, float]
 """Hip, knee, ankle angles (rad) or rates of one leg."""
-_MAX_SETPOINT_RATE = 8.0
+_MAX_SETPOINT_RATE: Final = 8.0
 """Clip (rad per gait-clock second) of the set-point rates remembered as a swing's starting rates."""
 
 
@@ -378,12 +379,14 @@ class SwingPath:
 
 
 @mypyc_attr(serializable=True)
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(init=False)
 class GaitTargets:
-    """Set-points for the end of the coming control period.
+    """Set-points for the end of the coming control period (read-only by convention).
 
     Per-leg values are tuples of Python floats (or ints, bools), in (left, right) order: the simulator
-    reads them as scalars every control step, which is cheaper than indexing small NumPy arrays."""
+    reads them as scalars every control step, which is cheaper than indexing small NumPy arrays. The
+    initialiser is written out (``init=False``) so that mypyc compiles it: the one ``dataclasses``
+    generates runs in the interpreter, about 15 000 instructions a control step."""
 
     pelvis: tuple[float, float, float]
     """Pelvis reference x (m), z (m), pitch (rad)."""
@@ -405,6 +408,15 @@ class GaitTargets:
     """Planned share of body weight on each leg."""
     cop: tuple[float, float]
     """Planned centre of pressure of each stance foot as a fraction of the way from heel to ball."""
+
+    def __init__(self, pelvis: tuple[float, float, float], pelvis_vel: tuple[float, float, float],
+                 q: tuple[tuple[float, float, float], tuple[float, float, float]],
+                 dq: tuple[tuple[float, float, float], tuple[float, float, float]], phase: tuple[float, float],
+                 stance: tuple[bool, bool], mode: tuple[int, int], heel_strike: tuple[bool, bool],
+                 weight_share: tuple[float, float], cop: tuple[float, float]) -> None:
+        self.pelvis, self.pelvis_vel, self.q, self.dq, self.phase = pelvis, pelvis_vel, q, dq, phase
+        self.stance, self.mode, self.heel_strike = stance, mode, heel_strike
+        self.weight_share, self.cop = weight_share, cop
 
 
 def rot(v: tuple[float, float], ang: float) -> tuple[float, float]:

@@ -22,41 +22,43 @@ hip's capacity depends on the torque's direction: its flexors are about half as 
 
 from __future__ import annotations
 
+from typing import Final
+
 import numpy as np
 from mypy_extensions import mypyc_attr
 
 from olive_bench.sim.kernels import kernels
 
-BASAL_W_PER_KG = 1.2
+BASAL_W_PER_KG: Final = 1.2
 """Resting metabolic rate (W/kg), Bhargava 2004."""
-HEAT_W_PER_KG_MUSCLE = 180.0
+HEAT_W_PER_KG_MUSCLE: Final = 180.0
 """Activation plus maintenance heat at full activation (W per kg of muscle): (40+133)/2 + (74+111)/2."""
-ETA_POSITIVE = np.array([0.25, 0.7, 0.8])
+ETA_POSITIVE: Final = np.array([0.25, 0.7, 0.8])
 """Apparent efficiency of positive work at hip, knee, ankle. Muscle alone gives 0.25 (Margaria); knee
 and ankle positive work in walking is largely elastic recoil of the patellar and Achilles tendons,
 whose apparent efficiency is higher (Sawicki and Ferris 2008 report 0.35-0.6 at the ankle; unverified)."""
-ETA_NEGATIVE = 1.2
-KNEE_ANKLE_CAPACITY_NM_PER_KG = np.array([2.4, 2.0])
+ETA_NEGATIVE: Final = 1.2
+KNEE_ANKLE_CAPACITY_NM_PER_KG: Final = np.array([2.4, 2.0])
 """Maximal knee and ankle torque per kg body mass for strength 1, in either direction (unverified typical
 values). The hip's capacity depends on the direction (next two)."""
-HIP_EXTENSION_NM_PER_KG = {"female": 2.5, "male": 3.0}
+HIP_EXTENSION_NM_PER_KG: Final = {"female": 2.5, "male": 3.0}
 """Maximal hip extension torque per kg body mass for strength 1, by sex: isokinetic peak torque at
 30 deg/s of young adults, about 3.0 (men) and 2.5 (women) Nm/kg (Kim and Jee 2018, J Int Acad Phys Ther
 Res 9:1426, abstract: "about three times" and "2.5 times the body weight" in relative strength)."""
-HIP_FLEXION_NM_PER_KG = {"female": 2.5 * 0.55, "male": 3.0 * 0.45}
+HIP_FLEXION_NM_PER_KG: Final = {"female": 2.5 * 0.55, "male": 3.0 * 0.45}
 """Maximal hip flexion torque per kg body mass for strength 1, by sex: the same study's hip
 flexion-to-extension strength ratios, 0.55 (women) and 0.45 (men), times the extension capacity. The hip
 flexors are about half as strong as the extensors, so the same torque costs a flexor more activation."""
-MUSCLE_MASS_FRACTION = np.array([0.070, 0.030, 0.012])
+MUSCLE_MASS_FRACTION: Final = np.array([0.070, 0.030, 0.012])
 """Muscle mass acting at hip, knee and ankle per leg as a fraction of body mass: gluteals, iliopsoas,
 adductors and hamstrings at the hip; vasti at the knee; triceps surae at the ankle (unverified)."""
-COCONTRACTION_GAIN = 0.3
+COCONTRACTION_GAIN: Final = 0.3
 """Antagonist activation per unit of reflexive (servo) torque, relative to the agonist's."""
-FATIGUE_CAPACITY_SHARE = 0.5
+FATIGUE_CAPACITY_SHARE: Final = 0.5
 """Share of fatigue that lowers torque capacity (the rest shows only in EMG amplitude)."""
-FATIGUE_RECOVERY_PER_S = 1.0 / 1800.0
+FATIGUE_RECOVERY_PER_S: Final = 1.0 / 1800.0
 """Relative recovery rate of fatigue (1/s)."""
-METABOLIC_SCALE = 0.29
+METABOLIC_SCALE: Final = 0.29
 """Calibration of the joint terms (heat and joint work; not the net-work term, see
 ``NET_WORK_EFFICIENCY``): the joint-level model above, driven by the simulated user's tracking torques,
 overstates muscle work about four-fold (reflexive corrections do positive and negative work that real
@@ -70,7 +72,7 @@ seed [0, 0]) cost 4.08 W/kg gross at 0.29 and 3.52 at 0.2, of which the net-work
 the term charged only the net power above level walking's (``EffortModel.reference_net_power_w``): P1's
 flat walk now costs 3.39 W/kg gross (``python benchmarks/effort_parts.py``: zero torque, 40 s after 10 s,
 seed 0), of which the net-work term is 0.08."""
-NET_WORK_EFFICIENCY = 0.25
+NET_WORK_EFFICIENCY: Final = 0.25
 """Efficiency of the net positive work of the user's joints (Margaria's muscle efficiency): charged at
 ``(1 - METABOLIC_SCALE) / NET_WORK_EFFICIENCY`` on top of the scaled joint terms, so that in all it costs
 ``1 / NET_WORK_EFFICIENCY`` at the hip. Without this term P1 climbed stairs (0.25 m/s of rise, 2.45 W/kg
@@ -88,18 +90,18 @@ replaced it one for one: charged in full, each watt of hip assistance saved 3.9 
 (F2 on P1: +0.191 W/kg of assistance, net-work term 0.858 to 0.250 W/kg, joint terms 2.660 to 2.519),
 and flat-ground assistance saved 29 % at the validation's gains (section 3), above the 9-26 % that hip
 exoskeletons are reported to save (DOMAIN.md section 2)."""
-NET_WORK_FILTER_S = 2.0
+NET_WORK_FILTER_S: Final = 2.0
 """Time constant (s) of the low-pass filter on the net joint power (about two strides): the within-stride
 swings of the net power, energy the legs store and give back, cancel; the net inflow stays."""
-ACTIVATION_CAP = 1.5
+ACTIVATION_CAP: Final = 1.5
 """Upper bound of a joint's activation (agonist plus co-contraction) relative to its capacity."""
-ACTIVATION_EXPONENT = 3.0
+ACTIVATION_EXPONENT: Final = 3.0
 """Heat grows faster than linearly with activation (recruitment of costlier fast fibres); optimal-control
 gait models use exponents of 2 to 3 (unverified)."""
 
 
-_INV_ETA_POSITIVE = 1.0 / ETA_POSITIVE
-_NET_WORK_COST = (1.0 - METABOLIC_SCALE) / NET_WORK_EFFICIENCY
+_INV_ETA_POSITIVE: Final = 1.0 / ETA_POSITIVE
+_NET_WORK_COST: Final = (1.0 - METABOLIC_SCALE) / NET_WORK_EFFICIENCY
 
 
 @mypyc_attr(serializable=True)

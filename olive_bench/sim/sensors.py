@@ -16,45 +16,46 @@ which raises the amplitude for the same force.
 from __future__ import annotations
 
 import math
+from typing import Final
 
 import numpy as np
 from mypy_extensions import mypyc_attr
 
 from olive_bench.sim.kernels import kernels
 
-EMG_CHANNELS = ("gluteus_maximus", "rectus_femoris", "biceps_femoris", "vastus_lateralis")
-EMG_DELAY_STEPS = 2
+EMG_CHANNELS: Final = ("gluteus_maximus", "rectus_femoris", "biceps_femoris", "vastus_lateralis")
+EMG_DELAY_STEPS: Final = 2
 """Electromechanical delay in control periods (20 ms)."""
-EMG_TAU_ACT_S = 0.010
-EMG_TAU_DEACT_S = 0.040
-EMG_ENVELOPE_NOISE = 0.12
+EMG_TAU_ACT_S: Final = 0.010
+EMG_TAU_DEACT_S: Final = 0.040
+EMG_ENVELOPE_NOISE: Final = 0.12
 """Relative standard deviation of the envelope (band-limited noise after a 3-10 Hz low-pass)."""
-EMG_FLOOR_MVC = 0.01
+EMG_FLOOR_MVC: Final = 0.01
 """Additive noise floor (fraction of MVC)."""
-EMG_FATIGUE_GAIN = 1.5
+EMG_FATIGUE_GAIN: Final = 1.5
 """Relative amplitude rise per unit of fatigue for the same force."""
 # Excitation of each muscle from [hip extension, hip flexion, knee extension, knee flexion] agonist
 # activations and the co-contraction of [hip, knee]: rows are muscles.
-_MIX_AGONIST = np.array([
+_MIX_AGONIST: Final = np.array([
     [1.0, 0.0, 0.0, 0.0],   # gluteus maximus: hip extensor
     [0.0, 0.6, 0.4, 0.0],   # rectus femoris: hip flexor, knee extensor
     [0.5, 0.0, 0.0, 0.5],   # biceps femoris: hip extensor, knee flexor
     [0.0, 0.0, 1.0, 0.0],   # vastus lateralis: knee extensor
 ])
-_MIX_COCONTRACTION = np.array([[0.5, 0.0], [0.3, 0.3], [0.3, 0.3], [0.0, 0.5]])
-_MIX_AGONIST_T = _MIX_AGONIST.T
-_MIX_COCONTRACTION_T = _MIX_COCONTRACTION.T
+_MIX_COCONTRACTION: Final = np.array([[0.5, 0.0], [0.3, 0.3], [0.3, 0.3], [0.0, 0.5]])
+_MIX_AGONIST_T: Final = _MIX_AGONIST.T
+_MIX_COCONTRACTION_T: Final = _MIX_COCONTRACTION.T
 
-IMU_ACC_NOISE = 0.08
+IMU_ACC_NOISE: Final = 0.08
 """Accelerometer white noise per 1 kHz sample (m/s^2)."""
-IMU_GYRO_NOISE = 0.01
+IMU_GYRO_NOISE: Final = 0.01
 """Gyroscope white noise per 1 kHz sample (rad/s)."""
-IMU_ACC_BIAS = 0.05
-IMU_GYRO_BIAS = 0.005
-ENCODER_RESOLUTION_RAD = 2.0 * math.pi / 16384
+IMU_ACC_BIAS: Final = 0.05
+IMU_GYRO_BIAS: Final = 0.005
+ENCODER_RESOLUTION_RAD: Final = 2.0 * math.pi / 16384
 """14-bit absolute encoder."""
-ENCODER_VEL_NOISE = 0.01
-VIBRATION_NOISE_N = 0.2
+ENCODER_VEL_NOISE: Final = 0.01
+VIBRATION_NOISE_N: Final = 0.2
 
 
 def _quantise(x: float, step: float) -> float:

@@ -19,7 +19,7 @@ import dataclasses
 import functools
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Final, NamedTuple
 
 import mujoco
 import numpy as np
@@ -45,16 +45,16 @@ from olive_bench.sim.terrain import INTENTS, Terrain
 from olive_bench.sim.trunk_balance import TrunkBalance
 from olive_bench.specs import DeviceSpec, TerrainSpec, UserSpec, load_device, load_terrain, load_user
 
-CONTROL_PERIOD_S = 0.01
-SUBSTEPS = int(round(CONTROL_PERIOD_S / TIMESTEP_S))
-START_X_M = 1.0
+CONTROL_PERIOD_S: Final = 0.01
+SUBSTEPS: Final = int(round(CONTROL_PERIOD_S / TIMESTEP_S))
+START_X_M: Final = 1.0
 """Pelvis forward position at reset (m), on the first flat segment of every lap."""
-FALL_HEIGHT_ERROR_M = 0.25
+FALL_HEIGHT_ERROR_M: Final = 0.25
 """The pelvis this far below its reference counts as a fall."""
-FALL_PITCH_ERROR_RAD = 0.6
+FALL_PITCH_ERROR_RAD: Final = 0.6
 GUIDE_SCALE_STAIRS = (2.0, 3.0, 1.5)
 """The guide is stiffer on stairs (forward, vertical, pitch), where its help is reported, not bounded."""
-_STAIR_MODES = (1, 2)
+_STAIR_MODES: Final = (1, 2)
 GUIDE_SCALE_LEVEL = (1.0, 1.0, 0.1)
 """Guide gain scale on level ground (forward, vertical, pitch): the stance hips balance the trunk
 (``Gains.trunk_kp``) and the guide's pitch servo keeps a tenth of its stiffness. Until 2026-12-18 the
@@ -64,27 +64,27 @@ before each heel strike. On slopes and stairs the guide keeps its full pitch ser
 steps often end early and both feet leave the ground for a few control periods, and with a tenth of it
 the trunk tipped forward at the top of the slope (``benchmarks/guide_catch.py --terrains slope,course``,
 zero torque: the guide caught a stumble in 6 of 54 runs, against 0 of 54 before the trunk balance)."""
-LEVEL_SETTLE_S = 1.0
+LEVEL_SETTLE_S: Final = 1.0
 """The level-ground guide scale starts this long after the last leg left a slope or stairs (s)."""
-TRUNK_BALANCE_MIN_LOAD_N = 50.0
+TRUNK_BALANCE_MIN_LOAD_N: Final = 50.0
 """Below this total ground contact force (both feet, N) no leg balances the trunk: a hip torque against
 a leg in the air swings the leg. The legs' shares of the balance torque are measured once per control
 period; the torque itself follows the pelvis pitch at every physics step (``TrunkBalance``). Until
 2026-12-18 it was computed once per period from the pitch rate sampled at the period's start and held for
 the period; that delayed loop made the hip torque alternate from period to period (P1 on flat ground:
 mean |second difference| 0.60 Nm/kg at 0.49 Nm/kg RMS, ``benchmarks/torque_spikes.py``)."""
-CATCH_SINK_M = 0.08
+CATCH_SINK_M: Final = 0.08
 """The pelvis this far below its reference starts a catch: the guide stiffens as a harness would (off
 stairs, where the guide is already stiffer)."""
-CATCH_HOLD_S = 1.0
+CATCH_HOLD_S: Final = 1.0
 """A catch lasts this long after the pelvis was last that far down (s)."""
 GUIDE_SCALE_CATCH = (2.0, 4.0, 3.0)
 """Guide gain scale (forward, vertical, pitch) during a catch; its help is reported like all guide help."""
-CLOCK_WARP_PER_M = 3.0
+CLOCK_WARP_PER_M: Final = 3.0
 """Relative gait-clock rate change per metre of pelvis lead over the plan."""
-MAX_CLOCK_SLOWDOWN = 0.15
-MAX_CLOCK_SPEEDUP = 0.03
-PACE_FILTER_S = 1.0
+MAX_CLOCK_SLOWDOWN: Final = 0.15
+MAX_CLOCK_SPEEDUP: Final = 0.03
+PACE_FILTER_S: Final = 1.0
 """Time constant (s) of the low-pass filter on the pelvis's forward speed that the pace regulator reads
 (about one stride, so it sees the mean speed, not the within-stride swing)."""
 PACE_STEP_GAIN_PER_S = 0.1
@@ -96,13 +96,13 @@ shortens the steps by 1 % per second. People keep close to their preferred walki
 foothold moves the plan on (``LATE_LANDING_UNTIL``): without the regulator (flat,
 zero torque, seed 0, 40 s after 10 s, ``benchmarks/landing_shift.py``) Older walked 1.129 m/s against 1.00,
 HeavyTall 1.285 and P4 1.287 against 1.20, P1 1.198 against 1.25 and P5 1.312 against 1.35."""
-PACE_CLEAR_M = 3.0
+PACE_CLEAR_M: Final = 3.0
 """The pace regulator adapts only this far (m) or further from any slope or stairs, ahead and behind. On
 the 2 and 3 m landings of the stairs, slope and course laps the walk is slowing for or recovering from a
 flight or a ramp: adapting there (while both legs were on level ground) wound the push up to its bound
 (P1 59 N, P5 65 N), and P1 then had 17 and P5 27 of their 27-30 descending footfalls a minute
 re-anchored one tread up (``torque_spikes.py``, 60 s from a reset; none without the regulator)."""
-PACE_STEP_MIN = 0.8
+PACE_STEP_MIN: Final = 0.8
 """Shortest step-length multiple of the pace regulator."""
 PACE_PUSH_GAIN = 50.0
 """Pace regulator, for a walker slower than their preferred speed: the level-ground push
@@ -110,19 +110,19 @@ PACE_PUSH_GAIN = 50.0
 walker behind its plan is slowed by the gait clock (``CLOCK_WARP_PER_M``); lengthening its steps instead
 widened the hip's range (P1, with a step-length regulator both ways and the heel rise of lead 0.26 and
 exponent 2.5: a 3 % longer step, the hip's range 53 deg, peak flexion 40.7 deg against 34-37)."""
-PACE_PUSH_MAX_WEIGHT = 0.1
+PACE_PUSH_MAX_WEIGHT: Final = 0.1
 """Largest pace push as a fraction of body weight."""
-WARMUP_STRIDES = 24
+WARMUP_STRIDES: Final = 24
 """Fewest unassisted strides in one lap of practice (the user's own torque pattern, once per user and terrain)."""
-PRACTICE_LAPS = 3.0
+PRACTICE_LAPS: Final = 3.0
 """Laps of practice. At the full learning rate and with forgetting, the pattern settles in about 8 strides,
 so three laps (at least 72 strides) reach its fixed point; 1.5 times as long changes the hip pattern's RMS by
 0-8 % for 17 of 18 users and terrains (``benchmarks/practice_convergence.py``, figures in the README)."""
-PRACTICE_SETTLE_SHARE = 1.0 / 3.0
+PRACTICE_SETTLE_SHARE: Final = 1.0 / 3.0
 """Share of the practice over which the learning rate falls to zero."""
-PRACTICE_MAX_ERROR_RAD = np.radians(8.0)
+PRACTICE_MAX_ERROR_RAD: Final = np.radians(8.0)
 """No practice while a joint is this far off its set-point: a stumble is not practice."""
-FATIGUE_REFERENCE_TERRAIN = "flat"
+FATIGUE_REFERENCE_TERRAIN: Final = "flat"
 """Fatigue accrues at each user's ``fatigue_rate_per_hour`` when their muscles work as hard as in their own
 unassisted walking on this terrain (the mean activation of its practice walk), on every terrain; and the
 net-work term charges the net joint power above its practice walk's (``EffortModel.reference_net_power_w``)."""
@@ -142,10 +142,13 @@ class SafetyCounts:
 
 
 @mypyc_attr(serializable=True)
-@dataclasses.dataclass
+@dataclasses.dataclass(init=False)
 class StepOutput:
     """Everything one control period produces. Sensor fields are what the device measures; the rest
-    is ground truth for scoring and must not reach an agent."""
+    is ground truth for scoring and must not reach an agent.
+
+    The initialiser (keyword arguments only) is written out so that mypyc compiles it, as for
+    ``GaitTargets``."""
 
     # --- sensors
     imu: np.ndarray
@@ -179,6 +182,37 @@ class StepOutput:
     joint_angle: np.ndarray
     joint_angle_ref: np.ndarray
     fatigue: np.ndarray
+
+    def __init__(self, *, imu: np.ndarray, hip_angle: np.ndarray, hip_velocity: np.ndarray, emg: np.ndarray,
+                 vibration: np.ndarray, metabolic_rate: float, human_hip_torque: np.ndarray,
+                 human_joint_torque: np.ndarray, exo_torque: np.ndarray, com: np.ndarray, com_velocity: np.ndarray,
+                 com_acceleration: np.ndarray, com_jerk: np.ndarray, guide_force: np.ndarray, guide_power: float,
+                 gait_phase: np.ndarray, heel_strike: np.ndarray, terrain: str, intent: str, intent_index: int,
+                 fall: bool, joint_angle: np.ndarray, joint_angle_ref: np.ndarray, fatigue: np.ndarray) -> None:
+        self.imu = imu
+        self.hip_angle = hip_angle
+        self.hip_velocity = hip_velocity
+        self.emg = emg
+        self.vibration = vibration
+        self.metabolic_rate = metabolic_rate
+        self.human_hip_torque = human_hip_torque
+        self.human_joint_torque = human_joint_torque
+        self.exo_torque = exo_torque
+        self.com = com
+        self.com_velocity = com_velocity
+        self.com_acceleration = com_acceleration
+        self.com_jerk = com_jerk
+        self.guide_force = guide_force
+        self.guide_power = guide_power
+        self.gait_phase = gait_phase
+        self.heel_strike = heel_strike
+        self.terrain = terrain
+        self.intent = intent
+        self.intent_index = intent_index
+        self.fall = fall
+        self.joint_angle = joint_angle
+        self.joint_angle_ref = joint_angle_ref
+        self.fatigue = fatigue
 
 
 class SensorColumns(NamedTuple):
@@ -224,7 +258,7 @@ def _sensor_columns(sl: dict[str, slice]) -> SensorColumns:
     )
 
 
-_JERK_SCALE = (SUBSTEPS - 2) * TIMESTEP_S**2
+_JERK_SCALE: Final = (SUBSTEPS - 2) * TIMESTEP_S**2
 """(s^2) The mean jerk's denominator over one period of SUBSTEPS samples."""
 
 

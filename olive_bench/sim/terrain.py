@@ -13,29 +13,30 @@ from __future__ import annotations
 import dataclasses
 import math
 import zlib
+from typing import Final
 
 import numpy as np
 from mypy_extensions import mypyc_attr
 
 from olive_bench.specs import SEGMENT_KINDS, Segment, SpecError, TerrainSpec
 
-RESOLUTION_M = 0.01
+RESOLUTION_M: Final = 0.01
 """Spacing of the tabulated height profile (m)."""
-HFIELD_RESOLUTION_M = 0.02
+HFIELD_RESOLUTION_M: Final = 0.02
 """Spacing of heightfield samples for cobblestones (m)."""
-HFIELD_HALF_WIDTH_M = 0.30
+HFIELD_HALF_WIDTH_M: Final = 0.30
 """Half width (y) of the cobblestone heightfield (m)."""
-BASE_DEPTH_M = 1.0
+BASE_DEPTH_M: Final = 1.0
 """Terrain solids reach this far below the lowest surface (m)."""
 
-TERRAIN_LABELS = ("flat", "stairs_up", "stairs_down", "slope_up", "slope_down", "cobbles")
+TERRAIN_LABELS: Final = ("flat", "stairs_up", "stairs_down", "slope_up", "slope_down", "cobbles")
 """Names reported in ``info["terrain"]``, one per segment type and direction."""
-INTENTS = ("walk", "climb", "slope", "uneven")
+INTENTS: Final = ("walk", "climb", "slope", "uneven")
 """Locomotion intents reported in ``info["intent"]``, in the order of the context one-hot."""
-GAIT_MODES = ("level", "stairs_up", "stairs_down", "slope_up", "slope_down")
+GAIT_MODES: Final = ("level", "stairs_up", "stairs_down", "slope_up", "slope_down")
 """Gait modes of the simulated user; cobbles are walked in the level mode."""
 
-_LABEL_INTENT = {"flat": 0, "stairs_up": 1, "stairs_down": 1, "slope_up": 2, "slope_down": 2, "cobbles": 3}
+_LABEL_INTENT: Final = {"flat": 0, "stairs_up": 1, "stairs_down": 1, "slope_up": 2, "slope_down": 2, "cobbles": 3}
 
 
 @mypyc_attr(serializable=True)
