@@ -33,7 +33,7 @@ NO_FUSED_MULTIPLY_ADD = ["-ffp-contract=off"]
 # the names in olive_bench/native.py's NATIVE_MODULES (that module imports the package, so it is
 # not imported here); tests/test_native.py checks that the two lists agree
 NATIVE_MODULES = ("sim.terrain", "sim.gait_events", "sim.physiology", "sim.sensors", "sim.human", "sim.simulator",
-                  "envs.reward")
+                  "sim.progress", "envs.reward", "envs.step_core")
 NATIVE_GROUP = "olive_bench.sim._native"
 # The other olive_bench modules and the third-party packages are not type-checked here (their types
 # are taken as Any), so that what is compiled depends on these sources only, not on what the

@@ -57,7 +57,10 @@ from env_speed import TARGETS_RTF, parse_terrains
 import gymnasium as gym
 import numpy as np
 
+from olive_bench.envs import step_core
 from olive_bench.envs.hip_exo import HipExoEnv
+from olive_bench.envs.reward import ShapedReward
+from olive_bench.envs.step_core import StepCore
 from olive_bench.envs.registration import env_id
 from olive_bench.sim.gait_events import FootLoads
 from olive_bench.sim.human import GaitPlanner, MotorMemory
@@ -82,12 +85,12 @@ PARTS_IN_SIMULATOR: tuple[tuple[str, type, tuple[str, ...]], ...] = (
     ("IMU, encoders, vibration", DeviceSensors, ("read", "vibration")),
 )
 """(label, class, methods) timed inside ``ExoSimulator.step``."""
-PARTS_IN_ENV: tuple[tuple[str, type, tuple[str, ...]], ...] = (
-    ("observation", HipExoEnv, ("_observation",)),
-    ("reward", HipExoEnv, ("_reward",)),
-    ("info dict", HipExoEnv, ("_info",)),
+PARTS_IN_ENV: tuple[tuple[str, object, tuple[str, ...]], ...] = (
+    ("observation", step_core, ("observation",)),
+    ("reward", ShapedReward, ("step",)),
+    ("info dict", StepCore, ("info",)),
 )
-"""(label, class, methods) timed inside ``HipExoEnv.step`` outside the simulator."""
+"""(label, class or module, functions) timed inside ``HipExoEnv.step`` (``StepCore.step``) outside the simulator."""
 PHYSICS = PARTS_IN_SIMULATOR[0][0]
 GLUE, ENV_LAYER = "simulator glue (rest of ExoSimulator.step)", "environment layer (rest of env.step)"
 
@@ -97,9 +100,9 @@ class Timers:
 
     def __init__(self) -> None:
         self.seconds: dict[str, float] = {}
-        self._saved: list[tuple[type, str, object]] = []
+        self._saved: list[tuple[object, str, object]] = []
 
-    def wrap(self, label: str, cls: type, name: str) -> None:
+    def wrap(self, label: str, cls: object, name: str) -> None:
         raw = cls.__dict__[name]
         func = raw.__func__ if isinstance(raw, staticmethod) else raw
         self.seconds.setdefault(label, 0.0)

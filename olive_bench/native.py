@@ -46,7 +46,7 @@ from types import ModuleType
 NATIVE_ENV = "OLIVE_BENCH_NATIVE"
 NATIVE_CHOICES = ("auto", "compiled", "python")
 NATIVE_MODULES = ("sim.terrain", "sim.gait_events", "sim.physiology", "sim.sensors", "sim.human", "sim.simulator",
-                  "envs.reward")
+                  "sim.progress", "envs.reward", "envs.step_core")
 """The modules of ``olive_bench`` that ``setup.py`` compiles (dotted names within the package)."""
 SOURCES_FILE = "sim/_native_sources.json"
 """Written by ``setup.py``: ``{"sources": {module: sha256 of its .py}}`` (path within the package)."""

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
 import sys
 import textwrap
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -120,15 +120,18 @@ def test_vibration_and_imu_kernels_match_the_references() -> None:
 @pytest.mark.parametrize("context", ["none", "oracle"])
 def test_observation_kernel_matches_the_reference_with_bad_values(context: str) -> None:
     rng = np.random.default_rng(4)
-    env = SimpleNamespace(context=context)
+    env = HipExoEnv("P1", "flat", context=context)
+    env.reset(seed=0)
+    assert env.sim is not None
+    real = env.sim.step(np.zeros(2))
     for trial in range(200):
-        out = SimpleNamespace(imu=rng.standard_normal((10, 12)) * 80, hip_angle=rng.standard_normal(2) * 2,
-                              hip_velocity=rng.standard_normal(2) * 30, emg=rng.standard_normal(8) * 3,
-                              vibration=rng.standard_normal(2) * 1500, intent_index=trial % 4)
+        out = dataclasses.replace(real, imu=rng.standard_normal((10, 12)) * 80, hip_angle=rng.standard_normal(2) * 2,
+                                  hip_velocity=rng.standard_normal(2) * 30, emg=rng.standard_normal(8) * 3,
+                                  vibration=rng.standard_normal(2) * 1500, intent_index=trial % 4)
         if trial % 7 == 0:
             out.emg[trial % 8] = (np.nan, np.inf, -np.inf)[trial % 3]
-        fast = HipExoEnv._observation(env, out)
-        slow = HipExoEnv._observation_reference(env, out)
+        fast = env._observation(out)
+        slow = env._observation_reference(out)
         assert fast.dtype == slow.dtype == np.float32
         np.testing.assert_array_equal(fast, slow)  # float32 after clipping: equal, not merely close
         assert np.isfinite(fast).all()

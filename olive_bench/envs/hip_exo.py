@@ -22,7 +22,7 @@ from olive_bench.envs.reward import (  # noqa: F401  (the reward's names, as thi
     _forward_acceleration,
     _imu_statistics,
 )
-from olive_bench.sim.kernels import kernels
+from olive_bench.envs.step_core import OBS_HIGH, OBS_LOW, StepCore, observation, observation_reference
 from olive_bench.sim.progress import StallMonitor
 from olive_bench.sim.simulator import CONTROL_PERIOD_S, ExoSimulator, StepOutput
 from olive_bench.sim.terrain import INTENTS
@@ -45,10 +45,6 @@ OBSERVATION_SLICES: dict[str, slice] = {
     "imu": slice(0, 12), "hip": slice(12, 16), "emg": slice(16, 24), "vibration": slice(24, 26), "context": slice(26, 30),
 }
 """Observation groups of the paper's state vector (eq:state) and their slices."""
-_OBS_HIGH = np.array([200.0] * 3 + [50.0] * 3 + [200.0] * 3 + [50.0] * 3 + [math.pi] * 2 + [40.0] * 2 + [5.0] * 8
-                     + [2000.0] * 2 + [1.0] * 4, dtype=np.float32)
-_OBS_LOW = np.concatenate([-_OBS_HIGH[:16], np.zeros(14, dtype=np.float32)])
-_OBS_LOW_F64, _OBS_HIGH_F64 = _OBS_LOW.astype(np.float64), _OBS_HIGH.astype(np.float64)  # the kernel's bounds
 
 CONTEXT_MODES = ("none", "oracle")
 
@@ -154,15 +150,13 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
         self.reward_weights = w
         self.render_mode = render_mode
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self.observation_space = spaces.Box(_OBS_LOW, _OBS_HIGH, dtype=np.float32)
+        self.observation_space = spaces.Box(OBS_LOW, OBS_HIGH, dtype=np.float32)
         self._sims: dict[str, ExoSimulator] = {}
         self.sim: ExoSimulator | None = None
         self._renderer: Any = None
         self._renderer_model: Any = None
-        self._walking_steps = 0
-        self._stall = StallMonitor(CONTROL_PERIOD_S)  # STALL_WINDOW_S and MIN_WINDOW_SPEED_MPS
-        self._stalled = False
-        self._shaped = ShapedReward(w)  # type: ignore[arg-type]
+        self._core = StepCore(w, context == "oracle",  # type: ignore[arg-type]
+                              StallMonitor(CONTROL_PERIOD_S))  # STALL_WINDOW_S and MIN_WINDOW_SPEED_MPS
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -172,30 +166,12 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
             self._sims[name] = ExoSimulator(name, self.terrain)
         self.sim = self._sims[name]
         session_rng = np.random.default_rng(self.np_random.integers(2**63))
-        out = self.sim.reset(session_rng)
-        self._walking_steps = 0
-        self._stall.reset(float(out.com[0]))
-        self._stalled = False
-        self._shaped.reset(out)
-        obs = self._observation(out)
-        _, terms = self._reward(out)
-        return obs, self._info(out, terms)
+        return self._core.reset(self.sim, self.sim.reset(session_rng))
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self.sim is None:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (2,):
-            raise ValueError(f"action must have shape (2,) (left, right hip torque fraction); got shape {a.shape}")
-        left, right = a.tolist()
-        if not (math.isfinite(left) and math.isfinite(right)):
-            raise ValueError(f"action must be finite; got {a.tolist()}")
-        out = self.sim.step(a)
-        self._walking_steps += sum(out.heel_strike.tolist())
-        self._stalled = self._stall.update(float(out.com[0]))
-        obs = self._observation(out)
-        reward, terms = self._reward(out)
-        return obs, reward, bool(out.fall), False, self._info(out, terms)
+        return self._core.step(self.sim, action)  # olive_bench.envs.step_core, compiled
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array" or self.sim is None:
@@ -213,65 +189,22 @@ class HipExoEnv(gym.Env[np.ndarray, np.ndarray]):
             self._renderer.close()
             self._renderer = None
 
-    # ------------------------------------------------------------------ observation and reward
+    # ------------------------------------------------------------------ the per-step parts, by name
+    @property
+    def _stall(self) -> StallMonitor:
+        """The session's stall monitor (``info["stalled"]``); a test may replace it before a reset."""
+        return self._core.stall
+
+    @_stall.setter
+    def _stall(self, monitor: StallMonitor) -> None:
+        self._core.stall = monitor
+
     def _observation(self, out: StepOutput) -> np.ndarray:
-        if kernels is not None:
-            obs32 = np.empty(30, dtype=np.float32)
-            kernels.observation(out.imu, out.hip_angle, out.hip_velocity, out.emg, out.vibration,
-                                out.intent_index if self.context == "oracle" else -1, _OBS_LOW_F64, _OBS_HIGH_F64,
-                                obs32)
-            return obs32
-        return self._observation_reference(out)
+        return observation(out, self.context == "oracle")
 
     def _observation_reference(self, out: StepOutput) -> np.ndarray:
         """``_observation`` in NumPy: the reference that the compiled kernel reproduces."""
-        obs = np.empty(30, dtype=np.float64)
-        obs[0:12] = np.add.reduce(out.imu, axis=0) / out.imu.shape[0]  # the mean of the 1 kHz samples
-        obs[12:14] = out.hip_angle
-        obs[14:16] = out.hip_velocity
-        obs[16:24] = out.emg
-        obs[24:26] = out.vibration
-        obs[26:30] = 0.0
-        if self.context == "oracle":
-            obs[26 + out.intent_index] = 1.0
-        # a sum is finite only if every element is (a huge finite sum would merely take the slow path,
-        # which leaves finite elements unchanged)
-        if not math.isfinite(float(np.add.reduce(obs))):
-            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
-        np.maximum(obs, _OBS_LOW, out=obs)  # as np.clip(obs, _OBS_LOW, _OBS_HIGH), without its wrapper
-        np.minimum(obs, _OBS_HIGH, out=obs)
-        return obs.astype(np.float32)
-
-    def _reward(self, out: StepOutput) -> tuple[float, dict[str, float]]:
-        """The shaped reward and its three terms, each on [0, 1], from sensor readings only."""
-        return self._shaped.step(out)
-
-    def _info(self, out: StepOutput, terms: dict[str, float]) -> dict[str, Any]:
-        assert self.sim is not None
-        return {
-            "metabolic_rate": out.metabolic_rate,
-            "human_hip_torque": out.human_hip_torque,
-            "human_joint_torque": out.human_joint_torque,
-            "exo_torque": out.exo_torque,
-            "com": out.com,
-            "com_velocity": out.com_velocity,
-            "com_acceleration": out.com_acceleration,
-            "com_jerk": out.com_jerk,
-            "guide_force": out.guide_force,
-            "guide_power": out.guide_power,
-            "gait_phase": out.gait_phase,
-            "heel_strike": out.heel_strike,
-            "walking_steps": self._walking_steps,
-            "terrain": out.terrain,
-            "intent": out.intent,
-            "fall": out.fall,
-            "stalled": self._stalled,
-            "fatigue": out.fatigue,
-            "safety_events": self.sim.safety.as_dict(),
-            "reward_terms": terms,
-            "user": self.sim.user.name,
-            "time_s": self.sim.time,
-        }
+        return observation_reference(out, self.context == "oracle")
 
 
 __all__ = ["OBSERVATION_LAYOUT", "OBSERVATION_NAMES", "OBSERVATION_SLICES", "REWARD_TERMS", "HipExoEnv"]

@@ -20,12 +20,14 @@ constants.
 from __future__ import annotations
 
 from collections import deque
+from typing import Final
 
 import numpy as np
+from mypy_extensions import mypyc_attr
 
-STALL_WINDOW_S = 30.0
+STALL_WINDOW_S: Final = 30.0
 """Length (s) of the window over which forward progress is judged."""
-MIN_WINDOW_SPEED_MPS = 0.2
+MIN_WINDOW_SPEED_MPS: Final = 0.2
 """Mean forward CoM speed (m/s) below which a window is a stall. The slowest zero-torque stairs
 window is 0.40 m/s, the slowest 10 s window on the course 0.21 m/s (module docstring)."""
 
@@ -63,6 +65,7 @@ def window_speeds(com_x: np.ndarray, dt: float, window_s: float = STALL_WINDOW_S
     return (x[starts + n] - x[starts]) / (n * dt)
 
 
+@mypyc_attr(serializable=True)
 class StallMonitor:
     """Sliding-window stall detector for one session, fed the CoM once per control step.
 
