@@ -3,8 +3,9 @@
 Both parts are optional: where one cannot be built, the install goes on and its reference runs
 instead, slower, with the same results (README, "Installation").
 
-- ``olive_bench.sim._kernels`` (``_kernels.c``, Python's C API only): the per-period arithmetic of
-  the effort model, the sensors and the reward; the NumPy references stay in place
+- ``olive_bench.sim._kernels`` (``_kernels.c``, Python's C API, and MuJoCo's headers where the build
+  environment has them): the per-period arithmetic of the effort model, the sensors and the reward, the
+  physics loop and the contact scans; the NumPy and Python references stay in place
   (``olive_bench/sim/kernels.py``).
 - ``olive_bench.native.NATIVE_MODULES`` compiled with mypyc, from the same source files: the gait
   planner and the control step's scalar Python (``olive_bench/native.py``). The SHA-256 of each
@@ -19,6 +20,7 @@ neither the NumPy references nor the Python interpreter do (x86-64 has no fused 
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import json
 import os
 import sys
@@ -41,9 +43,26 @@ NATIVE_GROUP = "olive_bench.sim._native"
 MYPY_FLAGS = ["--ignore-missing-imports", "--follow-imports=skip", "--no-warn-unused-ignores"]
 
 
+def mujoco_include() -> str | None:
+    """The folder of MuJoCo's C headers in the build environment (the ``mujoco-core`` package, a build
+    requirement in pyproject.toml; found without importing MuJoCo), or None."""
+    spec = importlib.util.find_spec("mujoco")
+    for folder in (spec.submodule_search_locations or []) if spec is not None else []:
+        include = Path(folder) / "include"
+        if (include / "mujoco" / "mujoco.h").is_file():
+            return str(include)
+    return None
+
+
 def kernel_extensions() -> list[Extension]:
+    """The C kernels; with MuJoCo's headers where the build has them (the contact scans, ``_kernels.c``)."""
+    include = mujoco_include()
+    if include is None:
+        print("olive-bench: MuJoCo's C headers were not found: the kernels are built without the contact scans "
+              "(the foot loads run in Python, with the same results)", file=sys.stderr)
     return [Extension("olive_bench.sim._kernels", ["olive_bench/sim/_kernels.c"], optional=True,
-                      extra_compile_args=NO_FUSED_MULTIPLY_ADD)]
+                      extra_compile_args=NO_FUSED_MULTIPLY_ADD, include_dirs=[include] if include else [],
+                      define_macros=[("OLIVE_BENCH_MUJOCO_HEADERS", "1")] if include else [])]
 
 
 def native_extensions() -> list[Extension]:

@@ -31,6 +31,7 @@ def _close(a, b) -> None:
 @pytest.mark.skipif(not os.environ.get("CI"), reason="only CI must have a C compiler")
 def test_kernels_are_built_in_ci() -> None:
     assert kernel_choice.KERNEL_BACKEND == "compiled"
+    assert kernel_choice.contact_force_function() is not None  # built with MuJoCo's headers, of this version
 
 
 def test_a_bad_backend_choice_names_the_valid_ones() -> None:
@@ -283,6 +284,48 @@ def test_the_physics_loop_in_c_gives_the_python_loops_bits() -> None:
     assert runs[0].tobytes() == runs[1].tobytes()
 
 
+@pytest.mark.skipif(kernel_choice.contact_force_function() is None,
+                    reason="the kernels' contact scans are not built here (no MuJoCo headers of this version)")
+def test_the_contact_scans_in_c_give_the_python_loops_values() -> None:
+    """``kernels.foot_loads`` and ``kernels.any_contact`` against their Python loops at every control step
+    of 4 s of random torque on the course (stairs, slope and cobbles: one and several contacts per foot),
+    to the bit, and the thigh-and-trunk scan also with the feet marked, so that it sees contacts."""
+    from olive_bench.sim.simulator import ExoSimulator
+
+    sim = ExoSimulator("P3", "course")
+    sim.reset(np.random.default_rng(5))
+    rng = np.random.default_rng(9)
+    feet = bytes(1 if code else 0 for code in sim._foot_loads._foot_side)
+    loaded_steps = touching_steps = 0
+    for _ in range(400):
+        sim.step(rng.uniform(-1, 1, 2))
+        fast = sim._foot_loads.loads_and_heights(sim.data)
+        slow = sim._foot_loads._loads_and_heights_reference(sim.data)
+        assert np.asarray(fast).tobytes() == np.asarray(slow).tobytes()
+        loaded_steps += fast[0][0] > 0.0 and fast[0][1] > 0.0
+        assert sim._body_touches_ground() == sim._body_touches_ground_reference()
+        body = sim._body_geom_codes
+        sim._body_geom_codes = feet  # the same scan over the foot geoms, which do touch the ground
+        touching_steps += sim._body_touches_ground()
+        assert sim._body_touches_ground() == any(
+            feet[g1] or feet[g2] for g1, g2 in sim.data.contact.geom[:sim.data.ncon].tolist())
+        sim._body_geom_codes = body
+    assert loaded_steps > 20 and touching_steps == 400  # double support happened; a foot was always down
+
+
+@needs_kernels
+def test_the_contact_scans_are_not_used_with_another_mujoco_version(monkeypatch) -> None:
+    """The scans read MuJoCo's structs as the build's headers lay them out: with a library of another
+    version (here: a header version that no MuJoCo has) they are off, and the Python loops run."""
+    monkeypatch.setattr(K, "MUJOCO_HEADER_VERSION", 1, raising=False)
+    kernel_choice.contact_force_function.cache_clear()
+    try:
+        assert kernel_choice.contact_force_function() is None
+    finally:
+        monkeypatch.undo()
+        kernel_choice.contact_force_function.cache_clear()
+
+
 _MUJOCO_ERROR = textwrap.dedent("""
     import ctypes, json
     import mujoco, numpy as np
@@ -297,14 +340,15 @@ _MUJOCO_ERROR = textwrap.dedent("""
     buf = np.zeros((10, model.nsensordata))
     mujoco.set_mjcb_control(callback)
     try:
-        kernels.physics_period(mujoco_functions(), model._address, data._address, data.sensordata, buf)
+        kernels.physics_period(mujoco_functions(), model._address, data._address, data.sensordata, buf, *[0.0] * 6)
         raised = None
     except RuntimeError as exc:
         raised = str(exc)
     mujoco.set_mjcb_control(None)
     fresh = mujoco.MjData(model)
-    kernels.physics_period(mujoco_functions(), model._address, fresh._address, fresh.sensordata, buf)
-    print(json.dumps({"raised": raised, "time_after": fresh.time, "z": buf[-1].tolist()}))
+    calls = kernels.physics_period(mujoco_functions(), model._address, fresh._address, fresh.sensordata, buf,
+                                   *[0.0] * 6)
+    print(json.dumps({"raised": raised, "time_after": fresh.time, "z": buf[-1].tolist(), "calls": calls}))
 """)
 
 
@@ -320,3 +364,4 @@ def test_a_mujoco_error_in_the_physics_loop_is_raised_not_fatal() -> None:
     # the trap is gone afterwards and the loop runs: ten 2 ms steps of a falling sphere
     assert got["time_after"] == pytest.approx(10 * 0.002)
     assert len(got["z"]) == 3
+    assert got["calls"] == -1.0  # no trunk balance is registered for this MjData

@@ -851,7 +851,8 @@ static PyObject *balance_callback(PyObject *self, PyObject *unused) {
 
 /* ------------------------------------------------------------------ the period's physics steps */
 
-/* physics_period(functions, model_address, data_address, sensordata, buf) -> None
+/* physics_period(functions, model_address, data_address, sensordata, buf,
+ *                base_left, base_right, share_left, share_right, pitch_ref, rate_ref) -> calls
  *
  * ExoSimulator._physics_period's loop: buf.shape[0] MuJoCo steps, each followed by the copy of
  * sensordata (nsensordata,) into the next row of buf (rows, nsensordata), float64, contiguous. Calling
@@ -865,7 +866,12 @@ static PyObject *balance_callback(PyObject *self, PyObject *unused) {
  * loop, a MuJoCo error (mju_error: MuJoCo stops the process where no handler catches it) jumps back
  * here and is raised as RuntimeError with MuJoCo's message; warnings go on to the handler that was in
  * place. model_address, data_address: MjModel._address and MjData._address; sensordata: that MjData's
- * sensordata array (kept alive and not resized by MuJoCo while the loop runs). */
+ * sensordata array (kept alive and not resized by MuJoCo while the loop runs).
+ *
+ * Before the loop it does TrunkBalance.set_period for the MjData's registered balance (balance_register):
+ * the six floats go into params[0:6] and the call count params[8] is zeroed; it returns the count after
+ * the loop (float), which the caller checks against the number of steps (TrunkBalance.check_calls).
+ * For an MjData without a registered balance it ignores the six floats and returns -1.0. */
 
 #include <setjmp.h>
 
@@ -902,8 +908,15 @@ static void physics_log(const void *message) {
 
 static PyObject *physics_period(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (check_nargs(nargs, 5, "physics_period") != 0) {
+    if (check_nargs(nargs, 11, "physics_period") != 0) {
         return NULL;
+    }
+    double period[6];
+    for (int k = 0; k < 6; k++) {
+        period[k] = PyFloat_AsDouble(args[5 + k]);
+        if (period[k] == -1.0 && PyErr_Occurred()) {
+            return NULL;
+        }
     }
     void *fn[3];
     for (int k = 0; k < 3; k++) {
@@ -943,6 +956,17 @@ static PyObject *physics_period(PyObject *self, PyObject *const *args, Py_ssize_
                      "length), and sensordata must be contiguous", width);
         return NULL;
     }
+    double *params = NULL;
+    pthread_mutex_lock(&balance_lock);
+    for (size_t i = 0; i < balance_count; i++) {
+        if (balances[i].data == data) {
+            params = (double *)PTR(balances[i].params);
+            memcpy(params, period, sizeof period);
+            params[8] = 0.0;
+            break;
+        }
+    }
+    pthread_mutex_unlock(&balance_lock);
     mj_step_fn step = (mj_step_fn)(uintptr_t)fn[0];
     set_log_handler_fn set_handler = (set_log_handler_fn)(uintptr_t)fn[1];
     get_log_handler_fn global_handler = (get_log_handler_fn)(uintptr_t)fn[2];
@@ -972,7 +996,13 @@ static PyObject *physics_period(PyObject *self, PyObject *const *args, Py_ssize_
         PyErr_Format(PyExc_RuntimeError, "MuJoCo error in mj_step: %s", physics_error);
         return NULL;
     }
-    Py_RETURN_NONE;
+    double calls = -1.0;
+    if (params != NULL) {
+        pthread_mutex_lock(&balance_lock);
+        calls = params[8];
+        pthread_mutex_unlock(&balance_lock);
+    }
+    return PyFloat_FromDouble(calls);
 }
 
 /* _error_callback(mju_error_address) -> int: the address of an mjcb_control callback that calls MuJoCo's
@@ -1004,6 +1034,107 @@ static PyObject *error_callback(PyObject *self, PyObject *arg) {
 
 /* ------------------------------------------------------------------ module */
 
+
+/* ------------------------------------------------------------------ contacts (with MuJoCo's headers) */
+
+/* Where the build found MuJoCo's C headers (setup.py: the mujoco-core package of the build environment),
+ * two scans of the contacts of an MjData that read its structs directly; kernels.py uses them only where
+ * the MuJoCo library loaded at run time has the headers' version (MUJOCO_HEADER_VERSION, mj_version()),
+ * since the structs' layout changes between versions. */
+
+#ifdef OLIVE_BENCH_MUJOCO_HEADERS
+#include <mujoco/mujoco.h>
+
+typedef void (*contact_force_fn)(const mjModel *m, const mjData *d, int id, mjtNum result[6]);
+
+/* The per-geom codes of a bytes object (one byte a geom), with its length. */
+static int geom_codes(PyObject *obj, const unsigned char **codes, Py_ssize_t *count, const char *name) {
+    if (!PyBytes_Check(obj)) {
+        PyErr_Format(PyExc_TypeError, "%s must be bytes (one code per geom)", name);
+        return -1;
+    }
+    *codes = (const unsigned char *)PyBytes_AS_STRING(obj);
+    *count = PyBytes_GET_SIZE(obj);
+    return 0;
+}
+
+/* foot_loads(contact_force_address, model_address, data_address, foot_side) -> ((load_l, load_r), (z_l, z_r))
+ *
+ * FootLoads.loads_and_heights' loop: for each contact in order whose first geom, else second geom, is a
+ * foot geom (foot_side[g]: 1 left, 2 right, 0 neither), mj_contactForce's normal force fn (N) is added
+ * to that foot's load and fn * the contact's height (m) to its moment; a foot's height is its moment
+ * over its load, NaN without load. */
+static PyObject *foot_loads(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (check_nargs(nargs, 4, "foot_loads") != 0) {
+        return NULL;
+    }
+    void *force_address = PyLong_AsVoidPtr(args[0]);
+    const mjModel *m = force_address == NULL ? NULL : (const mjModel *)PyLong_AsVoidPtr(args[1]);
+    const mjData *d = m == NULL ? NULL : (const mjData *)PyLong_AsVoidPtr(args[2]);
+    if (d == NULL) {
+        if (!PyErr_Occurred()) {
+            PyErr_SetString(PyExc_ValueError, "foot_loads: the function, model and data addresses must be nonzero");
+        }
+        return NULL;
+    }
+    const unsigned char *side_of;
+    Py_ssize_t ngeom;
+    if (geom_codes(args[3], &side_of, &ngeom, "foot_side") != 0) {
+        return NULL;
+    }
+    contact_force_fn contact_force = (contact_force_fn)(uintptr_t)force_address;
+    double load[2] = {0.0, 0.0}, moment[2] = {0.0, 0.0};
+    mjtNum f[6];
+    for (int i = 0; i < d->ncon; i++) {
+        const mjContact *c = &d->contact[i];
+        int g1 = c->geom[0], g2 = c->geom[1];
+        int side = g1 >= 0 && g1 < ngeom ? side_of[g1] : 0;
+        if (side == 0) {
+            side = g2 >= 0 && g2 < ngeom ? side_of[g2] : 0;
+        }
+        if (side == 1 || side == 2) {
+            contact_force(m, d, i, f);
+            double fn = f[0];
+            load[side - 1] += fn;
+            moment[side - 1] += fn * c->pos[2];
+        }
+    }
+    return Py_BuildValue("((dd)(dd))", load[0], load[1], load[0] > 0.0 ? moment[0] / load[0] : NAN,
+                         load[1] > 0.0 ? moment[1] / load[1] : NAN);
+}
+
+/* any_contact(data_address, geoms) -> bool: whether any contact of the MjData touches a geom g with
+ * geoms[g] != 0 (ExoSimulator._body_touches_ground's loop). */
+static PyObject *any_contact(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (check_nargs(nargs, 2, "any_contact") != 0) {
+        return NULL;
+    }
+    const mjData *d = (const mjData *)PyLong_AsVoidPtr(args[0]);
+    if (d == NULL) {
+        if (!PyErr_Occurred()) {
+            PyErr_SetString(PyExc_ValueError, "any_contact: the data address must be nonzero");
+        }
+        return NULL;
+    }
+    const unsigned char *marked;
+    Py_ssize_t ngeom;
+    if (geom_codes(args[1], &marked, &ngeom, "geoms") != 0) {
+        return NULL;
+    }
+    for (int i = 0; i < d->ncon; i++) {
+        for (int k = 0; k < 2; k++) {
+            int g = d->contact[i].geom[k];
+            if (g >= 0 && g < ngeom && marked[g]) {
+                Py_RETURN_TRUE;
+            }
+        }
+    }
+    Py_RETURN_FALSE;
+}
+#endif
+
 static PyMethodDef methods[] = {
     {"effort", (PyCFunction)(void (*)(void))effort, METH_FASTCALL, "EffortModel.step's arithmetic."},
     {"emg_excitation", (PyCFunction)(void (*)(void))emg_excitation, METH_FASTCALL,
@@ -1025,6 +1156,12 @@ static PyMethodDef methods[] = {
     {"physics_period", (PyCFunction)(void (*)(void))physics_period, METH_FASTCALL,
      "The period's MuJoCo steps, each followed by the copy of its sensor data."},
     {"_error_callback", error_callback, METH_O, "A control callback that raises a MuJoCo error (tests only)."},
+#ifdef OLIVE_BENCH_MUJOCO_HEADERS
+    {"foot_loads", (PyCFunction)(void (*)(void))foot_loads, METH_FASTCALL,
+     "FootLoads.loads_and_heights' contact loop (needs the headers' MuJoCo version at run time)."},
+    {"any_contact", (PyCFunction)(void (*)(void))any_contact, METH_FASTCALL,
+     "Whether any contact touches one of the marked geoms (needs the headers' MuJoCo version at run time)."},
+#endif
     {NULL, NULL, 0, NULL},
 };
 
@@ -1034,4 +1171,13 @@ static struct PyModuleDef module = {
     NULL, NULL, NULL, NULL,
 };
 
-PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&module); }
+PyMODINIT_FUNC PyInit__kernels(void) {
+    PyObject *m = PyModule_Create(&module);
+#ifdef OLIVE_BENCH_MUJOCO_HEADERS
+    if (m != NULL && PyModule_AddIntConstant(m, "MUJOCO_HEADER_VERSION", mjVERSION_HEADER) != 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+#endif
+    return m;
+}

@@ -25,6 +25,8 @@ import mujoco
 import numpy as np
 from mypy_extensions import mypyc_attr
 
+from olive_bench.sim.kernels import contact_force_function, kernels
+
 CONTACT_THRESHOLD_N: Final = 20.0
 """Normal force (N) above which a foot counts as loaded. Force-plate event detection uses thresholds
 of about 10-50 N (unverified typical values); 20 N is about 3 % of the lightest user's weight."""
@@ -46,6 +48,11 @@ class FootLoads:
         body_of = np.asarray(model.geom_bodyid)
         self._side_of_geom = {int(g): side for side, b in enumerate(foot_bodies)
                               for g in np.flatnonzero(body_of == b)}
+        codes = bytearray(model.ngeom)
+        for g, side in self._side_of_geom.items():
+            codes[g] = side + 1
+        self._foot_side = bytes(codes)
+        """Per geom: 1 for the left foot's, 2 for the right foot's, else 0 (``kernels.foot_loads``)."""
         self._model = model
         self._force = np.zeros(6)
 
@@ -55,6 +62,14 @@ class FootLoads:
     def loads_and_heights(self, data: mujoco.MjData) -> tuple[tuple[float, float], tuple[float, float]]:
         """Each foot's load (N) and the height (m, world z) of its contacts, weighted by their normal
         forces; the height is NaN for a foot without load."""
+        force_function = contact_force_function()
+        if force_function is not None:  # the same loop in C, reading MuJoCo's structs
+            assert kernels is not None
+            return kernels.foot_loads(force_function, self._model._address, data._address, self._foot_side)
+        return self._loads_and_heights_reference(data)
+
+    def _loads_and_heights_reference(self, data: mujoco.MjData) -> tuple[tuple[float, float], tuple[float, float]]:
+        """``loads_and_heights`` in Python: the reference that the compiled scan reproduces."""
         load, moment = [0.0, 0.0], [0.0, 0.0]
         n = data.ncon
         if not n:

@@ -3,7 +3,9 @@
 The compiled module ``olive_bench.sim._kernels`` (``_kernels.c``) does the arithmetic of
 ``EffortModel.step``, ``EmgSynthesizer.excitation`` and ``.step``, ``DeviceSensors.vibration`` and the
 reward's IMU statistics, in the order of operations of their NumPy code, which stays in place as the
-reference. The install builds it where a C compiler is found; the environment variable
+reference; it also runs the period's physics steps and, where it was built with MuJoCo's C headers of the
+loaded MuJoCo's version (``contact_force_function``), the contact scans of the foot loads and the fall
+check, whose Python loops stay in place likewise. The install builds it where a C compiler is found; the environment variable
 ``OLIVE_BENCH_KERNELS`` chooses, read once at import:
 
 - unset or ``auto``: the compiled kernels where built, else the NumPy references, with a warning;
@@ -87,3 +89,23 @@ def mujoco_functions() -> tuple[int, int, int] | None:
     if not all(addresses):
         return None
     return addresses  # type: ignore[return-value]
+
+
+@functools.cache
+def contact_force_function() -> int | None:
+    """The address of MuJoCo's ``mj_contactForce`` where the kernels' contact scans (``kernels.foot_loads``,
+    ``kernels.any_contact``) can run: the kernels were built with MuJoCo's C headers, of the version of the
+    MuJoCo library loaded here (they read MuJoCo's structs directly, whose layout changes between
+    versions). Else None: the scans then run in Python, with the same results."""
+    if kernels is None or not hasattr(kernels, "foot_loads"):
+        return None
+    import mujoco
+
+    library = mujoco_library()
+    if library is None or getattr(kernels, "MUJOCO_HEADER_VERSION", None) != mujoco.mj_version():
+        return None
+    try:
+        return ctypes.cast(library.mj_contactForce, ctypes.c_void_p).value
+    except AttributeError:
+        return None
+

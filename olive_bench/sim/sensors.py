@@ -56,6 +56,16 @@ ENCODER_RESOLUTION_RAD: Final = 2.0 * math.pi / 16384
 """14-bit absolute encoder."""
 ENCODER_VEL_NOISE: Final = 0.01
 VIBRATION_NOISE_N: Final = 0.2
+EMG_DRAWS: Final = 24
+"""Standard normal draws per control period of ``EmgSynthesizer.step``: drift, envelope noise, noise floor."""
+VIBRATION_DRAWS: Final = 2
+"""Standard normal draws per control period of ``DeviceSensors.vibration``: one per side."""
+
+
+def device_draws(samples: int) -> int:
+    """Standard normal draws per control period of ``DeviceSensors.read`` with ``samples`` IMU samples:
+    12 per sample, then one per encoder velocity."""
+    return samples * 12 + 2
 
 
 def _quantise(x: float, step: float) -> float:
@@ -119,15 +129,18 @@ class EmgSynthesizer:
         u = np.array(agonist) @ _MIX_AGONIST_T + a_cc[:, :2] @ _MIX_COCONTRACTION_T  # (2, 4)
         return [min(max(x, 0.0), 1.0) for x in u.ravel().tolist()]
 
-    def step(self, excitation: np.ndarray, fatigue: np.ndarray, dt: float, rng: np.random.Generator
-             ) -> np.ndarray:
+    def step(self, excitation: np.ndarray, fatigue: np.ndarray, dt: float, rng: np.random.Generator,
+             z: np.ndarray | None = None) -> np.ndarray:
         """Advance one control period; returns the (8,) envelope in units of MVC.
 
-        ``excitation`` (8,) enters a delay line of EMG_DELAY_STEPS periods.
+        ``excitation`` (8,) enters a delay line of EMG_DELAY_STEPS periods. ``z``: the period's
+        ``EMG_DRAWS`` standard normal draws, already taken from ``rng`` (where the kernels run; the
+        reference always draws from ``rng`` itself), else they are drawn here.
         """
         if kernels is None:
             return self._step_reference(excitation, fatigue, dt, rng)
-        z = rng.standard_normal(24)  # drift, envelope noise, noise floor
+        if z is None:
+            z = rng.standard_normal(EMG_DRAWS)  # drift, envelope noise, noise floor
         out = np.empty(8)
         kernels.emg_step(excitation, self._delay, self.activation, self.drift, self._noise, self.gain, fatigue, z,
                          self._constants(dt), out)
@@ -198,15 +211,17 @@ class DeviceSensors:
         """New session: new IMU biases."""
         self.bias = rng.normal(0.0, 1.0, 12) * np.array(([IMU_ACC_BIAS] * 3 + [IMU_GYRO_BIAS] * 3) * 2)
 
-    def read(self, buf: np.ndarray, imu: slice, q_hip: slice, dq_hip: slice, rng: np.random.Generator
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def read(self, buf: np.ndarray, imu: slice, q_hip: slice, dq_hip: slice, rng: np.random.Generator,
+             z: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The IMU samples (n, 12) and the last sample's encoder angles (2,) and velocities (2,) of one
         period, from its physics samples ``buf`` (n, nsensordata) and the columns of the true IMU values
-        and of the left and right hip angles and velocities (``q_hip``, ``dq_hip``: two-column slices)."""
+        and of the left and right hip angles and velocities (``q_hip``, ``dq_hip``: two-column slices).
+        ``z``: the ``device_draws(n)`` standard normal draws, as for ``EmgSynthesizer.step``."""
         if kernels is None:
             return self._read_reference(buf, imu, q_hip, dq_hip, rng)
         n = buf.shape[0]
-        z = rng.standard_normal(n * 12 + 2)  # the IMU's draws, then the encoders': the references' order
+        if z is None:
+            z = rng.standard_normal(device_draws(n))  # the IMU's draws, then the encoders': the references' order
         samples, angles, velocities = np.empty((n, 12)), np.empty(2), np.empty(2)
         kernels.device_samples(buf, imu.start, q_hip.start, q_hip.start + q_hip.step, dq_hip.start,
                                dq_hip.start + dq_hip.step, self.bias, self._noise_sd, z, ENCODER_RESOLUTION_RAD,
@@ -233,20 +248,23 @@ class DeviceSensors:
         return np.array(angles), np.array([v + e for v, e in zip(dq, noise)])
 
     @staticmethod
-    def vibration(strut_force: np.ndarray, prev_magnitude: np.ndarray, rng: np.random.Generator
-                  ) -> tuple[np.ndarray, np.ndarray]:
+    def vibration(strut_force: np.ndarray, prev_magnitude: np.ndarray, rng: np.random.Generator,
+                  z: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """RMS (N) of the 1 kHz first difference of the strut force magnitude, per side.
 
         Args:
             strut_force: (n, 2, 3) strut forces over one control period (N).
             prev_magnitude: (2,) force magnitudes (N) at the last sample of the previous period.
+            rng, z: the noise's source, or its ``VIBRATION_DRAWS`` draws already taken (as for
+                ``EmgSynthesizer.step``).
 
         Returns:
             the (2,) vibration RMS (N), and the (2,) magnitudes at this period's last sample (N), the
             ``prev_magnitude`` of the next period.
         """
         if kernels is not None:
-            z = rng.standard_normal(2)
+            if z is None:
+                z = rng.standard_normal(VIBRATION_DRAWS)
             rms, last = np.empty(2), np.empty(2)
             kernels.vibration(strut_force, prev_magnitude, z, VIBRATION_NOISE_N, rms, last)
             return rms, last

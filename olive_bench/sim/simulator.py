@@ -28,7 +28,7 @@ from mypy_extensions import mypyc_attr
 from olive_bench.sim import memory_store
 from olive_bench.sim.gait_events import FootLoads
 from olive_bench.sim.human import BASE_LEARNING_RATE, GaitPlanner, GaitTargets, MotorMemory
-from olive_bench.sim.kernels import kernels, mujoco_functions
+from olive_bench.sim.kernels import contact_force_function, kernels, mujoco_functions
 from olive_bench.sim.model import (
     GRAVITY_MPS2,
     TIMESTEP_S,
@@ -40,7 +40,7 @@ from olive_bench.sim.model import (
     default_gains,
 )
 from olive_bench.sim.physiology import EffortModel
-from olive_bench.sim.sensors import DeviceSensors, EmgSynthesizer
+from olive_bench.sim.sensors import EMG_DRAWS, VIBRATION_DRAWS, DeviceSensors, EmgSynthesizer, device_draws
 from olive_bench.sim.terrain import INTENTS, Terrain
 from olive_bench.sim.trunk_balance import TrunkBalance
 from olive_bench.specs import DeviceSpec, TerrainSpec, UserSpec, load_device, load_terrain, load_user
@@ -260,6 +260,9 @@ def _sensor_columns(sl: dict[str, slice]) -> SensorColumns:
 
 _JERK_SCALE: Final = (SUBSTEPS - 2) * TIMESTEP_S**2
 """(s^2) The mean jerk's denominator over one period of SUBSTEPS samples."""
+_IMU_DRAWS: Final = device_draws(SUBSTEPS)
+_SENSOR_DRAWS: Final = _IMU_DRAWS + EMG_DRAWS + VIBRATION_DRAWS
+"""Standard normal draws of the device's sensors per control period: IMU and encoders, EMG, vibration."""
 
 
 def _period_summary_reference(buf: np.ndarray, col: SensorColumns
@@ -333,6 +336,8 @@ class ExoSimulator:
                                      (int(self.h.act_ff[0, 0]), int(self.h.act_ff[1, 0])),
                                      float(self.gains.trunk_kp), float(self.gains.trunk_kv))
         self._body_geom_ids = frozenset(int(g) for g in self.h.body_geoms)
+        self._body_geom_codes = bytes(1 if g in self._body_geom_ids else 0 for g in range(self.model.ngeom))
+        """Per geom: 1 for the trunk's and the thighs' (``_body_touches_ground``, ``kernels.any_contact``)."""
         self._span_intent = [self.terrain.intent_index_at(0.5 * (sp.x0 + sp.x1)) for sp in self.terrain.spans]
         self._buf = np.zeros((SUBSTEPS, self.model.nsensordata))
         self._kv_over_kp: list[float] = (self.gains.kv / self.gains.kp).tolist()
@@ -453,10 +458,9 @@ class ExoSimulator:
               for s_row, l_row in zip(support, learned)]  # Nm
         # trunk balance: the loaded legs' hips hold the pelvis pitch to its reference, each in proportion
         # to its share of the measured ground contact force (a flexion torque tilts the pelvis forward);
-        # the torque is added to the hips' feedforward at every physics step
+        # the torque is added to the hips' feedforward at every physics step (set with the physics)
         total_load = loads[0] + loads[1]
         shares = (loads[0] / total_load, loads[1] / total_load) if total_load > TRUNK_BALANCE_MIN_LOAD_N else (0.0, 0.0)
-        self._balance.set_period((ff[0][0], ff[1][0]), shares, tg.pelvis[2], tg.pelvis_vel[2])
         top_mode = max(modes)
         on_stairs, level = top_mode in _STAIR_MODES, top_mode == 0
         if not on_stairs and tg.pelvis[1] - pelvis[1] > CATCH_SINK_M:  # a stumble: the harness catches it
@@ -482,7 +486,7 @@ class ExoSimulator:
             ff_l[0], ff_l[1], ff_l[2], ff_r[0], ff_r[1], ff_r[2], stopped[0], stopped[1],
             g_q[0] + g_ratio[0] * g_v[0], g_q[1] + g_ratio[1] * g_v[1], g_q[2] + g_ratio[2] * g_v[2]]
 
-        buf = self._physics_period()
+        buf = self._physics_period((ff[0][0], ff[1][0]), shares, tg.pelvis[2], tg.pelvis_vel[2])
         self.time += CONTROL_PERIOD_S
 
         n = SUBSTEPS
@@ -496,12 +500,19 @@ class ExoSimulator:
         tau_servo_mean = mean[col.servo].reshape(2, 3)
         tau_mean = tau_servo_mean + mean[col.ff].reshape(2, 3)
 
-        # sensors
-        imu, enc_q, enc_dq = self.sensors.read(buf, col.imu, col.q_hip, col.dq_hip, self.rng)
+        # sensors: where the kernels run, the noise of the three comes from one call of the generator (the
+        # same values as three calls, in the same order; the references draw their own)
+        rng = self.rng
+        z_imu = z_emg = z_vib = None
+        if kernels is not None:
+            z = rng.standard_normal(_SENSOR_DRAWS)
+            z_imu, z_emg, z_vib = z[:_IMU_DRAWS], z[_IMU_DRAWS:_IMU_DRAWS + EMG_DRAWS], z[_IMU_DRAWS + EMG_DRAWS:]
+        imu, enc_q, enc_dq = self.sensors.read(buf, col.imu, col.q_hip, col.dq_hip, rng, z_imu)
         last = buf[-1]
-        emg = self.emg.step(self.emg.excitation(a_net, a_cc, tau_mean), self.effort.fatigue, CONTROL_PERIOD_S, self.rng)
+        emg = self.emg.step(self.emg.excitation(a_net, a_cc, tau_mean), self.effort.fatigue, CONTROL_PERIOD_S, rng,
+                            z_emg)
         strut = buf[:, col.strut].reshape(n, 2, 3)
-        vib, self._strut_mag_prev = self.sensors.vibration(strut, self._strut_mag_prev, self.rng)
+        vib, self._strut_mag_prev = self.sensors.vibration(strut, self._strut_mag_prev, rng, z_vib)
 
         # ground truth
         guide = mean[col.guide]
@@ -567,9 +578,11 @@ class ExoSimulator:
         self._u_prev = stopped
         return stopped
 
-    def _physics_period(self) -> np.ndarray:
-        """Run the SUBSTEPS physics steps of one control period; returns the (SUBSTEPS, nsensordata)
-        sensor samples (a buffer reused every period: copy what must outlive the step)."""
+    def _physics_period(self, base: tuple[float, float], share: tuple[float, float], pitch_ref: float,
+                        rate_ref: float) -> np.ndarray:
+        """Run the SUBSTEPS physics steps of one control period, with the trunk balance's inputs for the
+        period (``TrunkBalance.set_period``); returns the (SUBSTEPS, nsensordata) sensor samples (a buffer
+        reused every period: copy what must outlive the step)."""
         m, d, buf = self.model, self.data, self._buf
         # a view of MjData's buffer, fetched once per period (not kept: a pickled copy of the simulator
         # would keep a detached copy of the view instead of its own MjData's buffer)
@@ -579,8 +592,13 @@ class ExoSimulator:
         if self.physics_in_c and balance.compiled:  # the balance runs inside mj_step, and the loop in C
             functions = mujoco_functions()
             assert functions is not None and kernels is not None
-            kernels.physics_period(functions, m._address, d._address, sensordata, buf)
-        elif balance.compiled:  # the balance runs inside mj_step
+            calls = kernels.physics_period(functions, m._address, d._address, sensordata, buf, base[0], base[1],
+                                           share[0], share[1], pitch_ref, rate_ref)
+            if calls != SUBSTEPS:
+                balance.check_calls(SUBSTEPS)  # raises, naming the count
+            return buf
+        balance.set_period(base, share, pitch_ref, rate_ref)
+        if balance.compiled:  # the balance runs inside mj_step
             for i in range(SUBSTEPS):
                 mj_step(m, d)
                 buf[i] = sensordata
@@ -640,6 +658,13 @@ class ExoSimulator:
 
         A shank grazing a stair nose is a stumble the walker recovers from, not a fall; a real fall
         also drops or pitches the pelvis, which the height and pitch criteria catch."""
+        if contact_force_function() is not None:  # the same loop in C, reading MuJoCo's structs
+            assert kernels is not None
+            return bool(kernels.any_contact(self.data._address, self._body_geom_codes))
+        return self._body_touches_ground_reference()
+
+    def _body_touches_ground_reference(self) -> bool:
+        """``_body_touches_ground`` in Python: the reference that the compiled scan reproduces."""
         n = self.data.ncon
         if not n:
             return False
