@@ -340,14 +340,15 @@ _MUJOCO_ERROR = textwrap.dedent("""
     buf = np.zeros((10, model.nsensordata))
     mujoco.set_mjcb_control(callback)
     try:
-        kernels.physics_period(mujoco_functions(), model._address, data._address, data.sensordata, buf, *[0.0] * 6)
+        kernels.physics_period(mujoco_functions(), model._address, data._address, data.sensordata, buf,
+                               *[0.0] * 6, [], b"")
         raised = None
     except RuntimeError as exc:
         raised = str(exc)
     mujoco.set_mjcb_control(None)
     fresh = mujoco.MjData(model)
     calls = kernels.physics_period(mujoco_functions(), model._address, fresh._address, fresh.sensordata, buf,
-                                   *[0.0] * 6)
+                                   *[0.0] * 6, [], b"")
     print(json.dumps({"raised": raised, "time_after": fresh.time, "z": buf[-1].tolist(), "calls": calls}))
 """)
 

@@ -686,6 +686,7 @@ typedef struct {
     Arr params;
     const double *qpos, *qvel;
     double *ctrl;
+    Py_ssize_t nctrl;
     long qpos_pitch, dof_pitch, act_left, act_right;
 } Balance;
 
@@ -789,6 +790,11 @@ static PyObject *balance_register(PyObject *self, PyObject *const *args, Py_ssiz
     b.qpos = qpos;
     b.qvel = qvel;
     b.ctrl = ctrl;
+    b.nctrl = PyObject_Length(args[4]);
+    if (b.nctrl < 0) {
+        release(&b.params, 1);
+        return NULL;
+    }
     b.qpos_pitch = idx[0];
     b.dof_pitch = idx[1];
     b.act_left = idx[2];
@@ -852,7 +858,7 @@ static PyObject *balance_callback(PyObject *self, PyObject *unused) {
 /* ------------------------------------------------------------------ the period's physics steps */
 
 /* physics_period(functions, model_address, data_address, sensordata, buf,
- *                base_left, base_right, share_left, share_right, pitch_ref, rate_ref) -> calls
+ *                base_left, base_right, share_left, share_right, pitch_ref, rate_ref, controls, order) -> calls
  *
  * ExoSimulator._physics_period's loop: buf.shape[0] MuJoCo steps, each followed by the copy of
  * sensordata (nsensordata,) into the next row of buf (rows, nsensordata), float64, contiguous. Calling
@@ -871,7 +877,9 @@ static PyObject *balance_callback(PyObject *self, PyObject *unused) {
  * Before the loop it does TrunkBalance.set_period for the MjData's registered balance (balance_register):
  * the six floats go into params[0:6] and the call count params[8] is zeroed; it returns the count after
  * the loop (float), which the caller checks against the number of steps (TrunkBalance.check_calls).
- * For an MjData without a registered balance it ignores the six floats and returns -1.0. */
+ * It also writes the period's controls: ctrl[order[k]] = controls[k], controls a list of floats and order
+ * bytes of actuator indices (ExoSimulator.step's d.ctrl[order] = controls). For an MjData without a
+ * registered balance it ignores the six floats and the controls and returns -1.0. */
 
 #include <setjmp.h>
 
@@ -908,8 +916,27 @@ static void physics_log(const void *message) {
 
 static PyObject *physics_period(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (check_nargs(nargs, 11, "physics_period") != 0) {
+    if (check_nargs(nargs, 13, "physics_period") != 0) {
         return NULL;
+    }
+    if (!PyList_Check(args[11]) || !PyBytes_Check(args[12])
+        || PyList_GET_SIZE(args[11]) != PyBytes_GET_SIZE(args[12])) {
+        PyErr_SetString(PyExc_TypeError, "physics_period: controls must be a list of floats and order bytes of "
+                        "actuator indices, of the same length");
+        return NULL;
+    }
+    Py_ssize_t ncontrols = PyList_GET_SIZE(args[11]);
+    const unsigned char *order = (const unsigned char *)PyBytes_AS_STRING(args[12]);
+    double controls[256];
+    if (ncontrols > 256) {
+        PyErr_SetString(PyExc_ValueError, "physics_period: at most 256 controls");
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < ncontrols; k++) {
+        controls[k] = PyFloat_AsDouble(PyList_GET_ITEM(args[11], k));
+        if (controls[k] == -1.0 && PyErr_Occurred()) {
+            return NULL;
+        }
     }
     double period[6];
     for (int k = 0; k < 6; k++) {
@@ -957,16 +984,29 @@ static PyObject *physics_period(PyObject *self, PyObject *const *args, Py_ssize_
         return NULL;
     }
     double *params = NULL;
+    Py_ssize_t bad_index = -1;
     pthread_mutex_lock(&balance_lock);
     for (size_t i = 0; i < balance_count; i++) {
         if (balances[i].data == data) {
             params = (double *)PTR(balances[i].params);
             memcpy(params, period, sizeof period);
             params[8] = 0.0;
+            for (Py_ssize_t k = 0; k < ncontrols; k++) {
+                if (order[k] >= balances[i].nctrl) {
+                    bad_index = order[k];
+                    break;
+                }
+                balances[i].ctrl[order[k]] = controls[k];
+            }
             break;
         }
     }
     pthread_mutex_unlock(&balance_lock);
+    if (bad_index >= 0) {
+        release(a, 2);
+        PyErr_Format(PyExc_ValueError, "physics_period: actuator index %zd is out of range", bad_index);
+        return NULL;
+    }
     mj_step_fn step = (mj_step_fn)(uintptr_t)fn[0];
     set_log_handler_fn set_handler = (set_log_handler_fn)(uintptr_t)fn[1];
     get_log_handler_fn global_handler = (get_log_handler_fn)(uintptr_t)fn[2];

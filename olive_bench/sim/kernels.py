@@ -5,8 +5,8 @@ The compiled module ``olive_bench.sim._kernels`` (``_kernels.c``) does the arith
 reward's IMU statistics, in the order of operations of their NumPy code, which stays in place as the
 reference; it also runs the period's physics steps and, where it was built with MuJoCo's C headers of the
 loaded MuJoCo's version (``contact_force_function``), the contact scans of the foot loads and the fall
-check, whose Python loops stay in place likewise. The install builds it where a C compiler is found; the environment variable
-``OLIVE_BENCH_KERNELS`` chooses, read once at import:
+check, whose Python loops stay in place likewise. The install builds it where a C compiler is found;
+the environment variable ``OLIVE_BENCH_KERNELS`` chooses, read once at import:
 
 - unset or ``auto``: the compiled kernels where built, else the NumPy references, with a warning;
 - ``compiled``: the compiled kernels, or an ImportError that says how to build them;

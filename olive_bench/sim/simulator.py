@@ -346,6 +346,7 @@ class ExoSimulator:
                                            self.h.act_guide])
         """Actuator indices of the controls ``step`` writes, in its order: servos and feedforward (side, joint),
         the device's two motors, the guide's three servos (forward, vertical, pitch)."""
+        self._ctrl_bytes = bytes(self._ctrl_order.tolist())  # the same for the physics kernel (< 256 actuators)
         self._limit = self.device.torque_limit_nm
         self._max_du = self.device.rate_limit_nm_per_s * CONTROL_PERIOD_S / self._limit
         self._rom = (math.radians(self.device.rom_extension_limit_deg), math.radians(self.device.rom_flexion_limit_deg))
@@ -474,19 +475,19 @@ class ExoSimulator:
         else:
             self._schedule_guide((1.0, 1.0, 1.0))
         self._level_s = self._level_s + CONTROL_PERIOD_S if level else 0.0
-        # every control at once, in the order of self._ctrl_order: the servo set-points q + (kv / kp) dq (the
-        # affine servo then applies kp (q_ref - q) + kv (dq_ref - dq)), the feedforward, the device's
-        # command and the guide's set-points, likewise
+        # every control at once (written with the physics), in the order of self._ctrl_order: the servo
+        # set-points q + (kv / kp) dq (the affine servo then applies kp (q_ref - q) + kv (dq_ref - dq)), the
+        # feedforward, the device's command and the guide's set-points, likewise
         ratio = self._kv_over_kp
         (q_l, q_r), (v_l, v_r), ff_l, ff_r = tg.q, tg.dq, ff[0], ff[1]
         g_ratio, g_q, g_v = self._guide_kv_over_kp, tg.pelvis, tg.pelvis_vel
-        d.ctrl[self._ctrl_order] = [
+        controls = [
             q_l[0] + ratio[0] * v_l[0], q_l[1] + ratio[1] * v_l[1], q_l[2] + ratio[2] * v_l[2],
             q_r[0] + ratio[0] * v_r[0], q_r[1] + ratio[1] * v_r[1], q_r[2] + ratio[2] * v_r[2],
             ff_l[0], ff_l[1], ff_l[2], ff_r[0], ff_r[1], ff_r[2], stopped[0], stopped[1],
             g_q[0] + g_ratio[0] * g_v[0], g_q[1] + g_ratio[1] * g_v[1], g_q[2] + g_ratio[2] * g_v[2]]
 
-        buf = self._physics_period((ff[0][0], ff[1][0]), shares, tg.pelvis[2], tg.pelvis_vel[2])
+        buf = self._physics_period(controls, (ff[0][0], ff[1][0]), shares, tg.pelvis[2], tg.pelvis_vel[2])
         self.time += CONTROL_PERIOD_S
 
         n = SUBSTEPS
@@ -578,11 +579,12 @@ class ExoSimulator:
         self._u_prev = stopped
         return stopped
 
-    def _physics_period(self, base: tuple[float, float], share: tuple[float, float], pitch_ref: float,
-                        rate_ref: float) -> np.ndarray:
-        """Run the SUBSTEPS physics steps of one control period, with the trunk balance's inputs for the
-        period (``TrunkBalance.set_period``); returns the (SUBSTEPS, nsensordata) sensor samples (a buffer
-        reused every period: copy what must outlive the step)."""
+    def _physics_period(self, controls: list[float], base: tuple[float, float], share: tuple[float, float],
+                        pitch_ref: float, rate_ref: float) -> np.ndarray:
+        """Run the SUBSTEPS physics steps of one control period, with its ``controls`` (in the order of
+        ``_ctrl_order``) and the trunk balance's inputs (``TrunkBalance.set_period``); returns the
+        (SUBSTEPS, nsensordata) sensor samples (a buffer reused every period: copy what must outlive the
+        step)."""
         m, d, buf = self.model, self.data, self._buf
         # a view of MjData's buffer, fetched once per period (not kept: a pickled copy of the simulator
         # would keep a detached copy of the view instead of its own MjData's buffer)
@@ -593,10 +595,11 @@ class ExoSimulator:
             functions = mujoco_functions()
             assert functions is not None and kernels is not None
             calls = kernels.physics_period(functions, m._address, d._address, sensordata, buf, base[0], base[1],
-                                           share[0], share[1], pitch_ref, rate_ref)
+                                           share[0], share[1], pitch_ref, rate_ref, controls, self._ctrl_bytes)
             if calls != SUBSTEPS:
                 balance.check_calls(SUBSTEPS)  # raises, naming the count
             return buf
+        d.ctrl[self._ctrl_order] = controls
         balance.set_period(base, share, pitch_ref, rate_ref)
         if balance.compiled:  # the balance runs inside mj_step
             for i in range(SUBSTEPS):
