@@ -437,6 +437,16 @@ def _rates(now: Sequence[float], before: Sequence[float], dt: float) -> tuple[fl
     return (now[0] - before[0]) / dt, (now[1] - before[1]) / dt, (now[2] - before[2]) / dt
 
 
+def _linspace8(a: float, b: float) -> list[float]:
+    """``np.linspace(a, b, 8).tolist()`` in scalar arithmetic, to the bit: ``a + k (b - a) / 7``, the last
+    point ``b`` itself (NumPy's order of operations; ``(k / 7) (b - a) + a`` where the step is zero)."""
+    delta = b - a
+    step = delta / 7
+    if step == 0.0:
+        return [(k / 7) * delta + a for k in range(7)] + [b]
+    return [k * step + a for k in range(7)] + [b]
+
+
 def bounded_step(wanted: float, last_len: float) -> float:
     """The step length (m) nearest ``wanted`` (m) that the step-change bounds allow after a step of
     ``last_len`` (m) (``MAX_STEP_SHORTENING_M``, ``MAX_STEP_LENGTHENING_M``)."""
@@ -518,6 +528,9 @@ class GaitPlanner:
         rough = (terrain.kind_code == _SLOPE) | (terrain.kind_code == _COBBLES)
         self._foothold_ok = (self._spread < 0.005) | rough[None, :]
         """(2, n) per terrain sample and foot line: may the ankle be placed there."""
+        self._foothold_ok_bytes = (bytes(self._foothold_ok[0].tolist()), bytes(self._foothold_ok[1].tolist()))
+        self._candidate_dx_list: list[float] = self._candidate_dx.tolist()
+        """Both, for the scalar search of ``_plan_next``."""
         front = self.ball[0] + FOOT_SPHERE_RADIUS_M + APPROACH_TOE_GAP_M
         self._approach_x = [sp.x0 - front for sp in terrain.spans
                             if sp.segment.kind == "stairs" and sp.segment.rise_m > 0]
@@ -569,7 +582,67 @@ class GaitPlanner:
         A foothold is valid unless the foot (plus 3 cm each end) would straddle a stair edge. On
         stairs the wanted step is one tread; elsewhere the user's step length (shorter on slopes),
         changed gradually from the last step.
+
+        The search runs over the candidate steps one by one in scalar arithmetic (about a tenth of the
+        time of NumPy's calls on arrays of some hundred candidates); ``_plan_next_reference`` is the same
+        search in NumPy, which it reproduces to the bit (``tests/test_gait_planner_search.py``).
         """
+        prev = self.footfalls[-1]
+        side = 1 - prev.side
+        terrain = self.terrain
+        kinds, treads = terrain.kind_bytes, terrain.tread_list
+        prev_kind = kinds[terrain.index_of(prev.x)]
+        last_len = prev.x - self.footfalls[-2].x
+        wanted, slope = self._wanted_steps(prev.x, last_len, prev_kind, kinds[terrain.index_of(
+            prev.x + 2.0 * self.level_step_m)])
+        level = bounded_step(wanted, last_len)
+        # want: one tread onto stairs, else one tread from stairs, else the slope's or the level step
+        from_stairs = treads[terrain.index_of(prev.x)] if prev_kind == _STAIRS else -1.0
+        ok = self._foothold_ok_bytes[side]
+        errors: list[float] = []
+        j, least = -1, math.inf
+        for k, dx in enumerate(self._candidate_dx_list):
+            i = terrain.index_of(prev.x + dx)
+            kind = kinds[i]
+            want = treads[i] if kind == _STAIRS else from_stairs if from_stairs >= 0.0 else (
+                slope if kind == _SLOPE else level)
+            error = abs(dx - want)
+            errors.append(error)
+            if ok[i] and error < least:
+                j, least = k, error
+        if j < 0:  # no clean foothold (a foot longer than the tread): least overhang
+            j = self._least_overhang(prev.x, side, errors)
+        best = prev.x + self._candidate_dx_list[j]
+        self._place_next(prev, side, best, any(kinds[terrain.index_of(x)] == _STAIRS
+                                               for x in _linspace8(prev.x, best)))
+
+    def _wanted_steps(self, x: float, last_len: float, kind_here: int, kind_ahead: int) -> tuple[float, float]:
+        """The wanted level step (before the step-change bounds; after the approach to a stair ascent) and
+        the bounded slope step (m), from a foot at ``x`` after a step of ``last_len`` (m), on ground of
+        kind ``kind_here`` with ``kind_ahead`` two level steps ahead; draws the step's variation."""
+        # the person's own stride-to-stride variation of the wanted length (+/- 3 standard deviations), not
+        # where the ground changes within two steps: there people place their feet by sight
+        vary = 1.0 + self.step_length_cv * min(max(float(self._variability_rng.standard_normal()), -3.0), 3.0)
+        if kind_ahead != kind_here:
+            vary = 1.0
+        wanted = self.level_step_m * self.pace * vary
+        if kind_here != _STAIRS:
+            wanted = self._approach_step(x, wanted, last_len)
+        return wanted, bounded_step(self.level_step_m * SLOPE_STEP_SCALE * vary, last_len)
+
+    def _least_overhang(self, x: float, side: int, errors: list[float]) -> int:
+        """Index of the candidate step from a foot at ``x`` (m) with the least foot overhang (the spread of
+        the surface under the foot, plus a tenth of its step-length ``errors``), the first of equals."""
+        spread = self._spread[side, self.terrain.index(x + self._candidate_dx)].tolist()
+        j, least = 0, math.inf
+        for k, (s, e) in enumerate(zip(spread, errors)):
+            v = s + 0.1 * e
+            if v < least:
+                j, least = k, v
+        return j
+
+    def _plan_next_reference(self) -> None:
+        """``_plan_next`` in NumPy over all candidates at once: the reference it reproduces."""
         prev = self.footfalls[-1]
         side = 1 - prev.side
         terrain = self.terrain
@@ -578,17 +651,9 @@ class GaitPlanner:
         xs = prev.x + self._candidate_dx
         idx = terrain.index(xs)
         kinds = terrain.kind_code[idx]
-        # the person's own stride-to-stride variation of the wanted length (+/- 3 standard deviations), not
-        # where the ground changes within two steps: there people place their feet by sight
-        vary = 1.0 + self.step_length_cv * min(max(float(self._variability_rng.standard_normal()), -3.0), 3.0)
-        ahead = terrain.kind_code[terrain.index(np.array([prev.x + 2.0 * self.level_step_m]))[0]]
-        if ahead != terrain.kind_code[prev_i]:
-            vary = 1.0
-        wanted = self.level_step_m * self.pace * vary
-        if terrain.kind_code[prev_i] != _STAIRS:
-            wanted = self._approach_step(prev.x, wanted, last_len)
+        ahead = int(terrain.kind_code[terrain.index(np.array([prev.x + 2.0 * self.level_step_m]))[0]])
+        wanted, slope = self._wanted_steps(prev.x, last_len, int(terrain.kind_code[prev_i]), ahead)
         level = bounded_step(wanted, last_len)
-        slope = bounded_step(self.level_step_m * SLOPE_STEP_SCALE * vary, last_len)
         want = np.where(kinds == _SLOPE, slope, level)
         if terrain.kind_code[prev_i] == _STAIRS:
             want[:] = terrain.tread_m[prev_i]
@@ -599,11 +664,17 @@ class GaitPlanner:
         if not math.isfinite(score[j]):  # no clean foothold (a foot longer than the tread): least overhang
             j = int(np.argmin(self._spread[side, idx] + 0.1 * error))
         best = float(xs[j])
+        between = terrain.kind_code[terrain.index(np.linspace(prev.x, best, 8))]
+        self._place_next(prev, side, best, bool((between == _STAIRS).any()))
+
+    def _place_next(self, prev: Footfall, side: int, best: float, stairs_between: bool) -> None:
+        """Append the footfall of leg ``side`` at ``best`` (m) after ``prev``: its pose on the ground, gait
+        mode (``stairs_between``: stairs under the step's path) and time."""
+        terrain = self.terrain
         z, pitch = self._foot_pose_on_ground(best, side)
         dz = z - prev.z
         label = terrain.label_at(0.5 * (best + prev.x))
-        between = terrain.kind_code[terrain.index(np.linspace(prev.x, best, 8))]
-        stepping = bool((between == _STAIRS).any()) and abs(dz) > 0.05
+        stepping = stairs_between and abs(dz) > 0.05
         if stepping and dz > 0:
             mode = GAIT_MODES.index("stairs_up")
         elif stepping:

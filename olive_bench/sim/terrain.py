@@ -151,6 +151,10 @@ class Terrain:
         self._height_rows: tuple[list[float], list[float]] = (self.heights[0].tolist(),
                                                               self.heights[1].tolist())
         self._span_index_list: list[int] = self._span_index.tolist()
+        self.kind_bytes = bytes(self.kind_code.tolist())
+        """``kind_code`` as bytes, one per sample (the gait planner's scalar foothold search)."""
+        self.tread_list: list[float] = self.tread_m.tolist()
+        """``tread_m`` as a list of floats."""
 
     # ----------------------------------------------------------------- queries (periodic in x)
     def height(self, x: float, side: int) -> float:
@@ -165,6 +169,10 @@ class Terrain:
     def index(self, x: np.ndarray) -> np.ndarray:
         """Sample indices of forward positions ``x`` (m), periodic."""
         return np.floor(x / RESOLUTION_M).astype(np.int64) % self.xs.size
+
+    def index_of(self, x: float) -> int:
+        """``index`` of one position ``x`` (m), in scalar arithmetic (the same value)."""
+        return int(math.floor(x / RESOLUTION_M)) % len(self.kind_bytes)
 
     def window_spread(self, lo_m: float, hi_m: float) -> np.ndarray:
         """(2, n) spread max - min of the surface over [x + lo_m, x + hi_m] for every sample x."""
