@@ -60,15 +60,16 @@ def observation_reference(out: StepOutput, oracle: bool) -> np.ndarray:
     return obs.astype(np.float32)
 
 
-def checked_action(action: Any) -> np.ndarray:
-    """The action as a (2,) float64 array; ``ValueError`` for a wrong shape or a NaN or infinite value."""
+def checked_action(action: Any) -> list[float]:
+    """The action's two values (left, right) as floats (via a float64 array); ``ValueError`` for a wrong
+    shape or a NaN or infinite value."""
     a = np.asarray(action, dtype=np.float64)
     if a.shape != (2,):
         raise ValueError(f"action must have shape (2,) (left, right hip torque fraction); got shape {a.shape}")
-    left, right = a.tolist()
-    if not (math.isfinite(left) and math.isfinite(right)):
-        raise ValueError(f"action must be finite; got {a.tolist()}")
-    return a
+    values: list[float] = a.tolist()
+    if not (math.isfinite(values[0]) and math.isfinite(values[1])):
+        raise ValueError(f"action must be finite; got {values}")
+    return values
 
 
 @mypyc_attr(serializable=True)

@@ -424,7 +424,7 @@ class ExoSimulator:
         self._level_s = LEVEL_SETTLE_S
         """Time since a leg last walked a slope or stairs (s); a session starts as if settled on level ground."""
 
-    def step(self, command: np.ndarray) -> StepOutput:
+    def step(self, command: np.ndarray | Sequence[float]) -> StepOutput:
         """Advance one control period with the hip torque ``command`` (2,), fraction of the limit.
 
         The command passes the safety layer (range clamp, slew-rate clamp, range-of-motion stop)
@@ -560,7 +560,7 @@ class ExoSimulator:
             return tau, mean, power, acc, jerk
         return _period_summary_reference(buf, col)
 
-    def _safe_command(self, command: np.ndarray, hip: list[float]) -> list[float]:
+    def _safe_command(self, command: np.ndarray | Sequence[float], hip: list[float]) -> list[float]:
         """The device's safety layer: the command (2,) (fraction of the limit) clamped to [-1, 1], then
         to the slew-rate limit, then zeroed where it would push a hip (angles ``hip`` (2,), rad) past
         its range of motion. Counts each kind of intervention in ``self.safety``."""
