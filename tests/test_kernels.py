@@ -263,6 +263,28 @@ def test_a_lap_wrap_is_the_same_with_either_backend() -> None:
 
 
 @needs_kernels
+def test_the_motor_memory_kernels_match_the_references() -> None:
+    from olive_bench.sim.human import MotorMemory, phase_bins
+
+    rng = np.random.default_rng(6)
+    fast, slow = MotorMemory(0.3), MotorMemory(0.3)
+    fast.base[:] = slow.base[:] = rng.standard_normal(fast.base.shape) * 20
+    for _ in range(300):
+        mode = tuple(int(m) for m in rng.integers(0, fast.base.shape[0], 2))
+        phase = tuple(float(p) for p in rng.uniform(0.0, 1.0, 2))
+        assert fast.feedforward(mode, phase) == slow._feedforward_reference(mode, phase)
+        exo = rng.standard_normal(2) * 5
+        fast.adapt(mode, phase, exo)
+        slow._adapt_reference(mode, phase, exo, 0.5 * slow.adaptation_rate)
+        assert fast.expected_exo.tobytes() == slow.expected_exo.tobytes()
+    assert np.count_nonzero(fast.expected_exo) > 200
+    with pytest.raises(IndexError, match="gait mode 9 or phase bin 0 out of range"):
+        K.memory_adapt(fast.expected_exo, 9, 0, 0, 0, 0.1, 1.0, 1.0)
+    with pytest.raises(ValueError, match="base .* and expected .* disagree"):
+        K.memory_feedforward(fast.base[:, :, :, :10], fast.expected_exo, 0, 0, *phase_bins((0.1, 0.2)))
+
+
+@needs_kernels
 def test_the_physics_loop_in_c_gives_the_python_loops_bits() -> None:
     """``ExoSimulator.physics_in_c`` (``kernels.physics_period``) against the same steps through
     ``mujoco.mj_step``: 3 s of random torque on the course, every sample and state equal to the bit."""

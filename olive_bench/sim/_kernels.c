@@ -658,6 +658,99 @@ static PyObject *observation(PyObject *self, PyObject *const *args, Py_ssize_t n
     Py_RETURN_NONE;
 }
 
+/* ------------------------------------------------------------------ motor memory */
+
+/* The memory's two arrays and one leg's indices, checked: base (modes, 2, 3, bins) and expected
+ * (modes, 2, bins), float64; mode in [0, modes), bin in [0, bins). */
+static int memory_arrays(PyObject *base, PyObject *expected, Arr *a, int base_writable, int expected_writable) {
+    const Py_ssize_t s_base[4] = {-1, 2, 3, -1}, s_expected[3] = {-1, 2, -1};
+    if ((base != NULL && take(base, &a[0], 4, s_base, base_writable, "base"))
+        || take(expected, &a[1], 3, s_expected, expected_writable, "expected")) {
+        return -1;
+    }
+    if (base != NULL && (a[0].view.shape[0] != a[1].view.shape[0] || a[0].view.shape[3] != a[1].view.shape[2])) {
+        PyErr_SetString(PyExc_ValueError, "base (modes, 2, 3, bins) and expected (modes, 2, bins) disagree");
+        return -1;
+    }
+    return 0;
+}
+
+static int memory_index(PyObject *const *args, const Arr *expected, long *mode, long *bin) {
+    for (int side = 0; side < 2; side++) {
+        mode[side] = PyLong_AsLong(args[side]);
+        bin[side] = PyLong_AsLong(args[2 + side]);
+        if ((mode[side] == -1 || bin[side] == -1) && PyErr_Occurred()) {
+            return -1;
+        }
+        if (mode[side] < 0 || mode[side] >= expected->view.shape[0] || bin[side] < 0
+            || bin[side] >= expected->view.shape[2]) {
+            PyErr_Format(PyExc_IndexError, "gait mode %ld or phase bin %ld out of range", mode[side], bin[side]);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+#define AT4(a, i, j, k, l) \
+    (*(double *)(PTR(a) + (i) * S(a, 0) + (j) * S(a, 1) + (k) * S(a, 2) + (l) * S(a, 3)))
+
+/* memory_feedforward(base, expected, mode_left, mode_right, bin_left, bin_right) -> [[hip, knee, ankle], ...]
+ *
+ * MotorMemory.feedforward: per leg, base[mode, side, :, bin] (Nm) with expected[mode, side, bin]
+ * subtracted from the hip's. */
+static PyObject *memory_feedforward(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (check_nargs(nargs, 6, "memory_feedforward") != 0) {
+        return NULL;
+    }
+    Arr a[2];
+    memset(a, 0, sizeof a);
+    long mode[2], bin[2];
+    if (memory_arrays(args[0], args[1], a, 0, 0) || memory_index(args + 2, &a[1], mode, bin)) {
+        release(a, 2);
+        return NULL;
+    }
+    double q[2][3];
+    for (int side = 0; side < 2; side++) {
+        for (int j = 0; j < 3; j++) {
+            q[side][j] = AT4(a[0], mode[side], side, j, bin[side]);
+        }
+        q[side][0] = q[side][0] - AT3(a[1], mode[side], side, bin[side]);
+    }
+    release(a, 2);
+    return Py_BuildValue("[[ddd][ddd]]", q[0][0], q[0][1], q[0][2], q[1][0], q[1][1], q[1][2]);
+}
+
+/* memory_adapt(expected, mode_left, mode_right, bin_left, bin_right, gain, exo_left, exo_right) -> None
+ *
+ * MotorMemory.adapt: per leg in order, felt = expected[mode, side, bin] moves to
+ * felt + gain * (exo - felt), exo (Nm) the leg's mean assistance. */
+static PyObject *memory_adapt(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (check_nargs(nargs, 8, "memory_adapt") != 0) {
+        return NULL;
+    }
+    double gain = PyFloat_AsDouble(args[5]), exo[2];
+    exo[0] = PyFloat_AsDouble(args[6]);
+    exo[1] = PyFloat_AsDouble(args[7]);
+    if (PyErr_Occurred()) {
+        return NULL;
+    }
+    Arr a[2];
+    memset(a, 0, sizeof a);
+    long mode[2], bin[2];
+    if (memory_arrays(NULL, args[0], a, 0, 1) || memory_index(args + 1, &a[1], mode, bin)) {
+        release(a, 2);
+        return NULL;
+    }
+    for (int side = 0; side < 2; side++) {
+        double felt = AT3(a[1], mode[side], side, bin[side]);
+        AT3(a[1], mode[side], side, bin[side]) = felt + gain * (exo[side] - felt);
+    }
+    release(a, 2);
+    Py_RETURN_NONE;
+}
+
 /* ------------------------------------------------------------------ trunk balance, every physics step */
 
 /* The stance hips' trunk balance runs inside MuJoCo's physics step: ExoSimulator installs
@@ -1189,6 +1282,9 @@ static PyMethodDef methods[] = {
      "DeviceSensors.read's arithmetic."},
     {"observation", (PyCFunction)(void (*)(void))observation, METH_FASTCALL,
      "HipExoEnv._observation's arithmetic."},
+    {"memory_feedforward", (PyCFunction)(void (*)(void))memory_feedforward, METH_FASTCALL,
+     "MotorMemory.feedforward's lookup."},
+    {"memory_adapt", (PyCFunction)(void (*)(void))memory_adapt, METH_FASTCALL, "MotorMemory.adapt's update."},
     {"balance_register", (PyCFunction)(void (*)(void))balance_register, METH_FASTCALL,
      "Register an MjData whose hips the trunk balance callback drives."},
     {"balance_unregister", balance_unregister, METH_O, "Forget a registered MjData (by address)."},

@@ -34,6 +34,7 @@ from typing import Final
 import numpy as np
 from mypy_extensions import mypyc_attr
 
+from olive_bench.sim.kernels import kernels
 from olive_bench.sim.model import FOOT_SPHERE_RADIUS_M, GRAVITY_MPS2, PELVIS_TILT_RAD, BodyDims
 from olive_bench.sim.terrain import GAIT_MODES, Terrain
 from olive_bench.specs import SEGMENT_KINDS, UserSpec
@@ -1349,6 +1350,13 @@ class MotorMemory:
 
     def feedforward(self, mode: Sequence[int], phase: Sequence[float]) -> list[list[float]]:
         """(2, 3) learned torques (Nm) at the legs' current mode (2,) and phase (2,)."""
+        if kernels is not None:
+            bin_left, bin_right = phase_bins(phase)
+            return kernels.memory_feedforward(self.base, self.expected_exo, mode[0], mode[1], bin_left, bin_right)
+        return self._feedforward_reference(mode, phase)
+
+    def _feedforward_reference(self, mode: Sequence[int], phase: Sequence[float]) -> list[list[float]]:
+        """``feedforward`` in NumPy: the reference that the compiled kernel reproduces."""
         out = []
         for side, (m, b) in enumerate(zip(mode, phase_bins(phase))):
             hip, knee, ankle = self.base[m, side, :, b].tolist()
@@ -1359,6 +1367,16 @@ class MotorMemory:
         """Learn to expect the mean assistance ``exo`` (2,) (Nm) felt in one control period."""
         # about two visits per bin per stride: half the per-stride rate each visit
         gain = 0.5 * self.adaptation_rate
+        if kernels is not None:
+            bin_left, bin_right = phase_bins(phase)
+            kernels.memory_adapt(self.expected_exo, mode[0], mode[1], bin_left, bin_right, gain, float(exo[0]),
+                                 float(exo[1]))
+        else:
+            self._adapt_reference(mode, phase, exo, gain)
+
+    def _adapt_reference(self, mode: Sequence[int], phase: Sequence[float], exo: np.ndarray | Sequence[float],
+                         gain: float) -> None:
+        """``adapt`` in NumPy at learning ``gain``: the reference that the compiled kernel reproduces."""
         expected = self.expected_exo
         for side, (m, b) in enumerate(zip(mode, phase_bins(phase))):
             felt = expected[m, side, b]
