@@ -1191,6 +1191,11 @@ static int geom_codes(PyObject *obj, const unsigned char **codes, Py_ssize_t *co
     return 0;
 }
 
+/* The code of geom g (0 for a geom id outside the codes, such as a flex's -1). */
+static int code_of(const unsigned char *codes, Py_ssize_t count, int g) {
+    return g >= 0 && g < count ? codes[g] : 0;
+}
+
 /* foot_loads(contact_force_address, model_address, data_address, foot_side) -> ((load_l, load_r), (z_l, z_r))
  *
  * FootLoads.loads_and_heights' loop: for each contact in order whose first geom, else second geom, is a
@@ -1221,10 +1226,9 @@ static PyObject *foot_loads(PyObject *self, PyObject *const *args, Py_ssize_t na
     mjtNum f[6];
     for (int i = 0; i < d->ncon; i++) {
         const mjContact *c = &d->contact[i];
-        int g1 = c->geom[0], g2 = c->geom[1];
-        int side = g1 >= 0 && g1 < ngeom ? side_of[g1] : 0;
+        int side = code_of(side_of, ngeom, c->geom[0]);
         if (side == 0) {
-            side = g2 >= 0 && g2 < ngeom ? side_of[g2] : 0;
+            side = code_of(side_of, ngeom, c->geom[1]);
         }
         if (side == 1 || side == 2) {
             contact_force(m, d, i, f);
@@ -1257,11 +1261,8 @@ static PyObject *any_contact(PyObject *self, PyObject *const *args, Py_ssize_t n
         return NULL;
     }
     for (int i = 0; i < d->ncon; i++) {
-        for (int k = 0; k < 2; k++) {
-            int g = d->contact[i].geom[k];
-            if (g >= 0 && g < ngeom && marked[g]) {
-                Py_RETURN_TRUE;
-            }
+        if (code_of(marked, ngeom, d->contact[i].geom[0]) || code_of(marked, ngeom, d->contact[i].geom[1])) {
+            Py_RETURN_TRUE;
         }
     }
     Py_RETURN_FALSE;
