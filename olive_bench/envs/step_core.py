@@ -3,8 +3,8 @@
 ``HipExoEnv`` stays a Python class: Gymnasium's passive checker calls ``inspect.signature`` on its
 ``reset`` and ``step``, which fails on compiled methods. Its ``step`` hands each control step to
 ``StepCore``: the action's checks, the simulator's step, the observation, the shaped reward, the
-stall flag and the ``info`` dict. Run as Python bytecode these took about 15 us of a flat-ground step
-of 145 us (``benchmarks/env_speed.py``'s machine, a fast spell).
+stall flag and the ``info`` dict, which as Python bytecode cost about 12,000 instructions a step more
+(README, "Speed").
 """
 
 from __future__ import annotations
