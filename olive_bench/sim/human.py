@@ -584,8 +584,9 @@ class GaitPlanner:
         stairs the wanted step is one tread; elsewhere the user's step length (shorter on slopes),
         changed gradually from the last step.
 
-        The search runs over the candidate steps one by one in scalar arithmetic (about a tenth of the
-        time of NumPy's calls on arrays of some hundred candidates); ``_plan_next_reference`` is the same
+        The search runs over the candidate steps one by one in scalar arithmetic (about a quarter of the
+        time of NumPy's calls on the arrays of some hundred candidates: 0.6 % of a flat-ground step against
+        2.3 % in profiles of both, 2026-12-25); ``_plan_next_reference`` is the same
         search in NumPy, which it reproduces to the bit (``tests/test_gait_planner_search.py``).
         """
         prev = self.footfalls[-1]
