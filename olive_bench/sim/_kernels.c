@@ -109,6 +109,16 @@ static int check_nargs(Py_ssize_t nargs, Py_ssize_t want, const char *fn) {
     return 0;
 }
 
+/* The address that the int `obj` holds; NULL with ValueError(message) where it is zero, or with the
+ * conversion's error where `obj` is no int. */
+static void *nonzero_address(PyObject *obj, const char *message) {
+    void *address = PyLong_AsVoidPtr(obj);
+    if (address == NULL && !PyErr_Occurred()) {
+        PyErr_SetString(PyExc_ValueError, message);
+    }
+    return address;
+}
+
 /* NumPy's pairwise summation of n contiguous values (numpy/_core/src/umath/loops_utils.h.src). */
 static double pairwise_sum(const double *a, Py_ssize_t n) {
     if (n < 8) {
@@ -837,11 +847,8 @@ static PyObject *balance_register(PyObject *self, PyObject *const *args, Py_ssiz
     if (check_nargs(nargs, 10, "balance_register") != 0) {
         return NULL;
     }
-    void *address = PyLong_AsVoidPtr(args[1]);
+    void *address = nonzero_address(args[1], "address must be an MjData's nonzero address");
     if (address == NULL) {
-        if (!PyErr_Occurred()) {
-            PyErr_SetString(PyExc_ValueError, "address must be an MjData's nonzero address");
-        }
         return NULL;
     }
     long idx[4];
@@ -1044,21 +1051,16 @@ static PyObject *physics_period(PyObject *self, PyObject *const *args, Py_ssize_
         if (item == NULL) {
             return NULL;
         }
-        fn[k] = PyLong_AsVoidPtr(item);
+        fn[k] = nonzero_address(item, "physics_period: a function address is zero");
         Py_DECREF(item);
         if (fn[k] == NULL) {
-            if (!PyErr_Occurred()) {
-                PyErr_SetString(PyExc_ValueError, "physics_period: a function address is zero");
-            }
             return NULL;
         }
     }
-    const void *model = PyLong_AsVoidPtr(args[1]);
-    void *data = model == NULL ? NULL : PyLong_AsVoidPtr(args[2]);
-    if (model == NULL || data == NULL) {
-        if (!PyErr_Occurred()) {
-            PyErr_SetString(PyExc_ValueError, "physics_period: model and data addresses must be nonzero");
-        }
+    const char *zero = "physics_period: model and data addresses must be nonzero";
+    const void *model = nonzero_address(args[1], zero);
+    void *data = model == NULL ? NULL : nonzero_address(args[2], zero);
+    if (data == NULL) {
         return NULL;
     }
     Arr a[2];
@@ -1154,11 +1156,8 @@ static void test_error_callback(const void *model, void *data) {
 
 static PyObject *error_callback(PyObject *self, PyObject *arg) {
     (void)self;
-    void *address = PyLong_AsVoidPtr(arg);
+    void *address = nonzero_address(arg, "_error_callback: mju_error's address must be nonzero");
     if (address == NULL) {
-        if (!PyErr_Occurred()) {
-            PyErr_SetString(PyExc_ValueError, "_error_callback: mju_error's address must be nonzero");
-        }
         return NULL;
     }
     test_mju_error = (mju_error_fn)(uintptr_t)address;
@@ -1207,13 +1206,11 @@ static PyObject *foot_loads(PyObject *self, PyObject *const *args, Py_ssize_t na
     if (check_nargs(nargs, 4, "foot_loads") != 0) {
         return NULL;
     }
-    void *force_address = PyLong_AsVoidPtr(args[0]);
-    const mjModel *m = force_address == NULL ? NULL : (const mjModel *)PyLong_AsVoidPtr(args[1]);
-    const mjData *d = m == NULL ? NULL : (const mjData *)PyLong_AsVoidPtr(args[2]);
+    const char *zero = "foot_loads: the function, model and data addresses must be nonzero";
+    void *force_address = nonzero_address(args[0], zero);
+    const mjModel *m = force_address == NULL ? NULL : (const mjModel *)nonzero_address(args[1], zero);
+    const mjData *d = m == NULL ? NULL : (const mjData *)nonzero_address(args[2], zero);
     if (d == NULL) {
-        if (!PyErr_Occurred()) {
-            PyErr_SetString(PyExc_ValueError, "foot_loads: the function, model and data addresses must be nonzero");
-        }
         return NULL;
     }
     const unsigned char *side_of;
@@ -1248,11 +1245,8 @@ static PyObject *any_contact(PyObject *self, PyObject *const *args, Py_ssize_t n
     if (check_nargs(nargs, 2, "any_contact") != 0) {
         return NULL;
     }
-    const mjData *d = (const mjData *)PyLong_AsVoidPtr(args[0]);
+    const mjData *d = (const mjData *)nonzero_address(args[0], "any_contact: the data address must be nonzero");
     if (d == NULL) {
-        if (!PyErr_Occurred()) {
-            PyErr_SetString(PyExc_ValueError, "any_contact: the data address must be nonzero");
-        }
         return NULL;
     }
     const unsigned char *marked;
