@@ -32,6 +32,7 @@ def _close(a, b) -> None:
 def test_kernels_are_built_in_ci() -> None:
     assert kernel_choice.KERNEL_BACKEND == "compiled"
     assert kernel_choice.contact_force_function() is not None  # built with MuJoCo's headers, of this version
+    assert K.NUMPY_FAST_PATH == 1  # built with NumPy's headers: arrays are read without the buffer protocol
 
 
 def test_a_bad_backend_choice_names_the_valid_ones() -> None:
@@ -177,6 +178,52 @@ def test_period_summary_kernel_matches_the_reference() -> None:
         ref = _period_summary_reference(buf, col)
         for fast, slow in zip((tau, mean, power, acc, jerk), ref):
             _close(fast, slow)
+
+
+class _Subclass(np.ndarray):
+    """An ndarray subclass: the kernels read it through the buffer protocol, not from its fields."""
+
+
+@needs_kernels
+def test_arrays_read_from_their_fields_and_through_the_buffer_protocol_agree() -> None:
+    # exact ndarrays take the fast path (where built with NumPy's headers); memoryviews and subclasses
+    # take the buffer protocol: the same inputs give the same bits, strided views included
+    rng = np.random.default_rng(11)
+    col = _COLUMNS
+    wide = rng.standard_normal((SUBSTEPS, 2 * _NCOL))
+    for buf in (wide[:, ::2], np.ascontiguousarray(wide[:, ::2])):
+        runs = []
+        for wrap in (lambda a: a, memoryview, lambda a: a.view(_Subclass)):
+            outs = [np.empty((SUBSTEPS, 2, 3)), np.empty(_NCOL), np.empty(3), np.empty(3)]
+            arg = buf if wrap is memoryview and not buf.flags.c_contiguous else wrap(buf)
+            power = K.period_summary(arg, col.servo.start, col.ff.start, col.guide.start, col.root_v.start,
+                                     col.com_vel.start, TIMESTEP_S, _JERK_SCALE, *[wrap(o) for o in outs])
+            runs.append([power] + outs)
+        for other in runs[1:]:
+            for a, b in zip(runs[0], other):
+                assert np.array_equal(np.asarray(a), np.asarray(b))
+
+
+@needs_kernels
+def test_the_fast_path_refuses_what_the_buffer_protocol_refuses() -> None:
+    buf = np.zeros((SUBSTEPS, _NCOL))
+    col = _COLUMNS
+
+    def summary(buf, tau):
+        return K.period_summary(buf, col.servo.start, col.ff.start, col.guide.start, col.root_v.start,
+                                col.com_vel.start, TIMESTEP_S, _JERK_SCALE, tau, np.empty(_NCOL), np.empty(3),
+                                np.empty(3))
+
+    frozen = np.empty((SUBSTEPS, 2, 3))
+    frozen.flags.writeable = False
+    with pytest.raises(TypeError, match="must be a writable float64 array"):
+        summary(buf, frozen)
+    with pytest.raises(TypeError, match="must be a float64 array"):
+        summary(buf.astype(">f8"), np.empty((SUBSTEPS, 2, 3)))  # byte-swapped
+    with pytest.raises(TypeError, match="must be a float64 array"):
+        summary(buf.astype(np.float32), np.empty((SUBSTEPS, 2, 3)))
+    with pytest.raises(ValueError, match=r"tau must have shape \(n, 2, 3\); got shape \(10, 3, 2\)"):
+        summary(buf, np.empty((SUBSTEPS, 3, 2)))
 
 
 @needs_kernels

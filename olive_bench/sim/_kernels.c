@@ -20,13 +20,18 @@
  *   - a small matrix product (OpenBLAS dgemm) accumulates fused multiply-adds, k ascending, from 0.
  * The build passes -ffp-contract=off, so the compiler fuses no other multiply-add.
  *
- * Arrays come in through the buffer protocol (float64, any strides); outputs are written into
- * arrays the caller allocates. Shapes are checked, and a wrong one raises ValueError naming it.
+ * Arrays come in as float64 (any strides): exact NumPy arrays read from their fields where the build
+ * had NumPy's headers, anything else through the buffer protocol (take_format). Outputs are written
+ * into arrays the caller allocates. Shapes are checked, and a wrong one raises ValueError naming it.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <math.h>
 #include <string.h>
+#ifdef OLIVE_BENCH_NUMPY_HEADERS
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+#endif
 
 /* ------------------------------------------------------------------ buffers */
 
@@ -44,9 +49,10 @@ static void release(Arr *arrays, int count) {
     }
 }
 
-/* Take a buffer of `ndim` dimensions of items of struct format `fmt` ("d": float64, "f": float32);
+/* Take a buffer of `ndim` dimensions of items of struct format `fmt` ("d": float64, "f": float32)
+ * through the buffer protocol, which holds it (an exporter may not resize or free it) until released;
  * shape[i] < 0 accepts any length. */
-static int take_format(PyObject *obj, Arr *arr, int ndim, const Py_ssize_t *shape, int writable, const char *name,
+static int take_buffer(PyObject *obj, Arr *arr, int ndim, const Py_ssize_t *shape, int writable, const char *name,
                        const char *fmt) {
     const char *kind = fmt[0] == 'd' ? "float64" : "float32";
     Py_ssize_t itemsize = fmt[0] == 'd' ? 8 : 4;
@@ -89,6 +95,43 @@ static int take_format(PyObject *obj, Arr *arr, int ndim, const Py_ssize_t *shap
         return -1;
     }
     return 0;
+}
+
+#ifdef OLIVE_BENCH_NUMPY_HEADERS
+/* Whether NumPy's C API was imported (the module's init): without it, every array goes through the
+ * buffer protocol. */
+static int numpy_api = 0;
+#endif
+
+/* As take_buffer, for a call that holds the GIL throughout (so no other thread can resize the array
+ * while it is read): an exact NumPy array of the wanted type, byte order, dimensions and shape
+ * (writable where asked) is read from its fields, without the buffer protocol's cost (NumPy builds and
+ * compares its format string at every export: ~900 instructions an array); anything else, and every
+ * error, goes through take_buffer. */
+static int take_format(PyObject *obj, Arr *arr, int ndim, const Py_ssize_t *shape, int writable, const char *name,
+                       const char *fmt) {
+#ifdef OLIVE_BENCH_NUMPY_HEADERS
+    if (numpy_api && PyArray_CheckExact(obj)) {
+        PyArrayObject *a = (PyArrayObject *)obj;
+        int ok = PyArray_TYPE(a) == (fmt[0] == 'd' ? NPY_DOUBLE : NPY_FLOAT) && PyArray_ISNOTSWAPPED(a)
+                 && (!writable || PyArray_ISWRITEABLE(a)) && PyArray_NDIM(a) == ndim;
+        for (int i = 0; ok && i < ndim; i++) {
+            ok = shape[i] < 0 || PyArray_DIM(a, i) == shape[i];
+        }
+        if (ok) {
+            memset(&arr->view, 0, sizeof arr->view);
+            arr->view.buf = PyArray_DATA(a);
+            arr->view.itemsize = (Py_ssize_t)PyArray_ITEMSIZE(a);
+            arr->view.ndim = ndim;
+            arr->view.shape = (Py_ssize_t *)PyArray_DIMS(a);
+            arr->view.strides = (Py_ssize_t *)PyArray_STRIDES(a);
+            arr->view.readonly = !PyArray_ISWRITEABLE(a);
+            arr->held = 0;  /* nothing to release */
+            return 0;
+        }
+    }
+#endif
+    return take_buffer(obj, arr, ndim, shape, writable, name, fmt);
 }
 
 static int take(PyObject *obj, Arr *arr, int ndim, const Py_ssize_t *shape, int writable, const char *name) {
@@ -1066,7 +1109,9 @@ static PyObject *physics_period(PyObject *self, PyObject *const *args, Py_ssize_
     Arr a[2];
     memset(a, 0, sizeof a);
     const Py_ssize_t any1[1] = {-1}, any2[2] = {-1, -1};
-    if (take(args[3], &a[0], 1, any1, 0, "sensordata") || take(args[4], &a[1], 2, any2, 1, "buf")) {
+    /* the buffer protocol holds both arrays while the loop runs without the GIL */
+    if (take_buffer(args[3], &a[0], 1, any1, 0, "sensordata", "d")
+        || take_buffer(args[4], &a[1], 2, any2, 1, "buf", "d")) {
         release(a, 2);
         return NULL;
     }
@@ -1304,6 +1349,19 @@ static struct PyModuleDef module = {
 
 PyMODINIT_FUNC PyInit__kernels(void) {
     PyObject *m = PyModule_Create(&module);
+#ifdef OLIVE_BENCH_NUMPY_HEADERS
+    /* NumPy's C API, for take_format's fast path; where it cannot be imported, the buffer protocol serves */
+    if (m != NULL) {
+        numpy_api = _import_array() == 0;
+        if (!numpy_api) {
+            PyErr_Clear();
+        }
+    }
+    if (m != NULL && PyModule_AddIntConstant(m, "NUMPY_FAST_PATH", numpy_api) != 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+#endif
 #ifdef OLIVE_BENCH_MUJOCO_HEADERS
     if (m != NULL && PyModule_AddIntConstant(m, "MUJOCO_HEADER_VERSION", mjVERSION_HEADER) != 0) {
         Py_DECREF(m);
