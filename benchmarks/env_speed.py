@@ -38,6 +38,10 @@ rollout and for the physics alone.
 
 This is a measurement, not a test: the project's targets (flat >= 50x real time, uneven >= 20x)
 are printed next to the figures with whether they are met (by the median round); nothing is asserted.
+The targets were set on the feasibility study's machine (SIM_NOTES.md: physics alone 112x and 29x,
+Walker2d-v5 102 us a step); a VM's speed drifts by a third and more from spell to spell, so each
+target row is also scaled to that machine's speed by the ratio of this run's Walker2d-v5 to its
+102 us, and the verdict is printed for that speed too.
 
     python benchmarks/env_speed.py --seconds 10 --rounds 3
 """
@@ -86,6 +90,12 @@ DEFAULT_TERRAINS = ("flat", "slope", "stairs", "uneven", "course")
 TARGETS_RTF = {"flat": 50.0, "uneven": 20.0}
 """Real-time factors the project brief asks for (flat ground, uneven = cobblestones)."""
 WALKER_ID = "Walker2d-v5"
+REFERENCE_WALKER_STEP_US = 102.0
+"""Walker2d-v5's wall time per ``env.step`` (us) on the machine of the feasibility study, where the
+physics alone ran 112x real time on flat ground and 29x on cobblestones (SIM_NOTES.md): the machine
+speed that the targets' figures were set at."""
+REFERENCE_WALKER_DT_S = 0.008
+"""Walker2d-v5's simulated time per step (s): frame_skip 4 of 2 ms."""
 MIB = 1024.0 * 1024.0
 
 
@@ -158,6 +168,9 @@ class Row:
     mujoco_mib: float = 0.0
     target_rtf: float | None = None
     target_met: bool | None = None
+    rtf_at_reference_speed: float | None = None
+    """``rtf`` scaled to the reference machine speed (``reference_speed``); None without a Walker2d row."""
+    target_met_at_reference_speed: bool | None = None
     rounds_rtf: list[float] = field(default_factory=list)
     """Real-time factor of every round of this row, in the order measured."""
     rounds_physics_rtf: list[float] = field(default_factory=list)
@@ -406,6 +419,27 @@ def parse_terrains(text: str) -> list[str]:
     return names
 
 
+def machine_speed(walker_rtf: float) -> float:
+    """This run's machine speed as a fraction of the reference machine's: Walker2d-v5's measured
+    real-time factor over its reference one (``REFERENCE_WALKER_DT_S / REFERENCE_WALKER_STEP_US``,
+    78.4x). Walker2d-v5 is Gymnasium's code, not olive-bench's, so the scale does not depend on what is
+    being measured."""
+    if not walker_rtf > 0.0:
+        raise ValueError(f"Walker2d-v5's real-time factor must be positive; got {walker_rtf}")
+    return walker_rtf / (REFERENCE_WALKER_DT_S / (REFERENCE_WALKER_STEP_US * 1e-6))
+
+
+def at_reference_speed(rows: list[Row], walker_rtf: float) -> float:
+    """Fill each target row's real-time factor scaled to the reference machine speed, and whether it
+    meets its target there; returns the machine speed (``machine_speed``)."""
+    speed = machine_speed(walker_rtf)
+    for r in rows:
+        if r.target_rtf is not None:
+            r.rtf_at_reference_speed = r.rtf / speed
+            r.target_met_at_reference_speed = bool(r.rtf_at_reference_speed >= r.target_rtf)
+    return speed
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -480,6 +514,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f" {row.rtf:6.1f}x real time, physics alone {row.physics_rtf:6.1f}x "
                   f"({time.perf_counter() - t0:.1f} s)", flush=True)
     rows = [median_round(r) for r in measured]
+    walker = next(r for r in rows if r.env == WALKER_ID)
+    speed = at_reference_speed(rows, walker.rtf)
+    meta["machine_speed_vs_reference"] = speed
 
     for env in _KEEP_ALIVE:
         env.close()
@@ -518,6 +555,13 @@ def main(argv: list[str] | None = None) -> int:
             verdict = "met" if r.target_met else "NOT met"
             print(f"  {r.env:<16} {r.policy:<6} {r.rtf:7.1f}x vs >= {r.target_rtf:g}x: {verdict}"
                   f" (rounds {spread(r.rounds_rtf)}; physics alone: {r.physics_rtf:.1f}x)")
+    print(f"at the reference machine speed (this run's {WALKER_ID} {walker.rtf:.1f}x against "
+          f"{walker.rtf / speed:.1f}x, {REFERENCE_WALKER_STEP_US:g} us a step, "
+          f"SIM_NOTES.md: this machine ran at {100.0 * speed:.0f}% of it):")
+    for r in rows:
+        if r.rtf_at_reference_speed is not None:
+            verdict = "met" if r.target_met_at_reference_speed else "NOT met"
+            print(f"  {r.env:<16} {r.policy:<6} {r.rtf_at_reference_speed:7.1f}x vs >= {r.target_rtf:g}x: {verdict}")
     steal_text = "n/a" if steal is None else f"{100.0 * steal:.0f}% of the pinned cpu's time"
     print(f"load average: {meta['load_average_end']} (at end); hypervisor steal during the run: {steal_text}")
     print("Other processes on the machine (or a busy VM host) slow every row; compare rows of one run, not runs, "
