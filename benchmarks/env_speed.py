@@ -40,8 +40,9 @@ This is a measurement, not a test: the project's targets (flat >= 50x real time,
 are printed next to the figures with whether they are met (by the median round); nothing is asserted.
 The targets were set on the feasibility study's machine (SIM_NOTES.md: physics alone 112x and 29x,
 Walker2d-v5 102 us a step); a VM's speed drifts by a third and more from spell to spell, so each
-target row is also scaled to that machine's speed by the ratio of this run's Walker2d-v5 to its
-102 us, and the verdict is printed for that speed too.
+target row is also scaled to that machine's speed, each round by the ratio of that round's
+Walker2d-v5 to its 102 us a step, and the verdict is printed for that speed too (by the median of
+the scaled rounds).
 
     python benchmarks/env_speed.py --seconds 10 --rounds 3
 """
@@ -171,6 +172,8 @@ class Row:
     rtf_at_reference_speed: float | None = None
     """``rtf`` scaled to the reference machine speed (``reference_speed``); None without a Walker2d row."""
     target_met_at_reference_speed: bool | None = None
+    rounds_rtf_at_reference_speed: list[float] = field(default_factory=list)
+    """Every round's ``rtf`` scaled by the machine speed of the same round's Walker2d-v5."""
     rounds_rtf: list[float] = field(default_factory=list)
     """Real-time factor of every round of this row, in the order measured."""
     rounds_physics_rtf: list[float] = field(default_factory=list)
@@ -429,15 +432,21 @@ def machine_speed(walker_rtf: float) -> float:
     return walker_rtf / (REFERENCE_WALKER_DT_S / (REFERENCE_WALKER_STEP_US * 1e-6))
 
 
-def at_reference_speed(rows: list[Row], walker_rtf: float) -> float:
+def at_reference_speed(rows: list[Row], walker_rounds_rtf: list[float]) -> float:
     """Fill each target row's real-time factor scaled to the reference machine speed, and whether it
-    meets its target there; returns the machine speed (``machine_speed``)."""
-    speed = machine_speed(walker_rtf)
+    meets its target there. Each round is scaled by the machine speed of its own round's Walker2d-v5
+    (measured seconds later: the speed drifts within a run too), and the row takes the median (the
+    lower middle one of an even count) of its scaled rounds, kept in ``rounds_rtf_at_reference_speed``.
+    Returns the machine speed of the median Walker2d-v5 round."""
+    speeds = [machine_speed(w) for w in walker_rounds_rtf]
     for r in rows:
         if r.target_rtf is not None:
-            r.rtf_at_reference_speed = r.rtf / speed
+            if len(r.rounds_rtf) != len(speeds):
+                raise ValueError(f"{r.env}: {len(r.rounds_rtf)} rounds against {len(speeds)} of Walker2d-v5")
+            r.rounds_rtf_at_reference_speed = [x / v for x, v in zip(r.rounds_rtf, speeds)]
+            r.rtf_at_reference_speed = sorted(r.rounds_rtf_at_reference_speed)[(len(speeds) - 1) // 2]
             r.target_met_at_reference_speed = bool(r.rtf_at_reference_speed >= r.target_rtf)
-    return speed
+    return sorted(speeds)[(len(speeds) - 1) // 2]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -515,7 +524,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"({time.perf_counter() - t0:.1f} s)", flush=True)
     rows = [median_round(r) for r in measured]
     walker = next(r for r in rows if r.env == WALKER_ID)
-    speed = at_reference_speed(rows, walker.rtf)
+    speed = at_reference_speed(rows, walker.rounds_rtf)
     meta["machine_speed_vs_reference"] = speed
 
     for env in _KEEP_ALIVE:
@@ -555,13 +564,15 @@ def main(argv: list[str] | None = None) -> int:
             verdict = "met" if r.target_met else "NOT met"
             print(f"  {r.env:<16} {r.policy:<6} {r.rtf:7.1f}x vs >= {r.target_rtf:g}x: {verdict}"
                   f" (rounds {spread(r.rounds_rtf)}; physics alone: {r.physics_rtf:.1f}x)")
-    print(f"at the reference machine speed (this run's {WALKER_ID} {walker.rtf:.1f}x against "
-          f"{walker.rtf / speed:.1f}x, {REFERENCE_WALKER_STEP_US:g} us a step, "
-          f"SIM_NOTES.md: this machine ran at {100.0 * speed:.0f}% of it):")
+    reference_rtf = REFERENCE_WALKER_DT_S / (REFERENCE_WALKER_STEP_US * 1e-6)
+    print(f"at the reference machine speed ({WALKER_ID} {reference_rtf:.1f}x, {REFERENCE_WALKER_STEP_US:g} us a step, "
+          f"SIM_NOTES.md; this run's rounds of it {spread(walker.rounds_rtf)}x, median {100.0 * speed:.0f}% of "
+          "that speed; each round scaled by its own):")
     for r in rows:
         if r.rtf_at_reference_speed is not None:
             verdict = "met" if r.target_met_at_reference_speed else "NOT met"
-            print(f"  {r.env:<16} {r.policy:<6} {r.rtf_at_reference_speed:7.1f}x vs >= {r.target_rtf:g}x: {verdict}")
+            print(f"  {r.env:<16} {r.policy:<6} {r.rtf_at_reference_speed:7.1f}x vs >= {r.target_rtf:g}x: {verdict}"
+                  f" (rounds {spread(r.rounds_rtf_at_reference_speed)})")
     steal_text = "n/a" if steal is None else f"{100.0 * steal:.0f}% of the pinned cpu's time"
     print(f"load average: {meta['load_average_end']} (at end); hypervisor steal during the run: {steal_text}")
     print("Other processes on the machine (or a busy VM host) slow every row; compare rows of one run, not runs, "

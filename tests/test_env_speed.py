@@ -54,12 +54,17 @@ import json, sys
 sys.path.insert(0, sys.argv[1])
 import env_speed
 rows = [env_speed.Row(env="flat", policy="zero", terrain="flat", control_dt_s=0.01, steps=1, rtf=45.0,
-                      target_rtf=50.0, target_met=False),
+                      target_rtf=50.0, target_met=False, rounds_rtf=[45.0, 60.0, 40.0]),
         env_speed.Row(env="uneven", policy="zero", terrain="uneven", control_dt_s=0.01, steps=1, rtf=30.0,
-                      target_rtf=20.0, target_met=True),
-        env_speed.Row(env="Walker2d-v5", policy="random", terrain=None, control_dt_s=0.008, steps=1, rtf=55.0)]
-speed = env_speed.at_reference_speed(rows, 55.0)
+                      target_rtf=20.0, target_met=True, rounds_rtf=[30.0, 30.0, 30.0]),
+        env_speed.Row(env="Walker2d-v5", policy="random", terrain=None, control_dt_s=0.008, steps=1, rtf=55.0,
+                      rounds_rtf=[55.0, 78.431372549, 44.0])]
+speed = env_speed.at_reference_speed(rows, rows[2].rounds_rtf)
 errors = []
+try:
+    env_speed.at_reference_speed(rows, [55.0])
+except ValueError as exc:
+    errors.append(str(exc))
 for bad in (0.0, float("nan")):
     try:
         env_speed.machine_speed(bad)
@@ -67,6 +72,7 @@ for bad in (0.0, float("nan")):
         errors.append(str(exc))
 print(json.dumps({"speed": speed, "reference": env_speed.machine_speed(8e-3 / 102e-6),
                   "scaled": [r.rtf_at_reference_speed for r in rows],
+                  "scaled_rounds": [r.rounds_rtf_at_reference_speed for r in rows],
                   "met": [r.target_met_at_reference_speed for r in rows], "errors": errors}))
 """
 
@@ -77,10 +83,16 @@ def test_target_rows_are_scaled_to_the_reference_machine_by_walker2d(run_python)
     got = json.loads(out.stdout)
     # Walker2d-v5 at 102 us a step (8 ms simulated) is the reference: 78.43x is speed 1
     assert abs(got["reference"] - 1.0) < 1e-12
-    # a run whose Walker2d-v5 makes 55x ran at 55 / 78.43 = 70 % of the reference speed
-    assert abs(got["speed"] - 55.0 * 102e-6 / 8e-3) < 1e-12
-    # 45x at 70 % speed is 64.2x at the reference: the flat target is met there; rows without a target stay None
-    assert abs(got["scaled"][0] - 45.0 / got["speed"]) < 1e-9 and got["scaled"][0] > 64.0
-    assert got["met"] == [True, True, None] and got["scaled"][2] is None
-    assert len(got["errors"]) == 2 and all("must be positive" in e for e in got["errors"])
+    # Walker2d-v5's rounds at 55x, 78.43x and 44x: 70 %, 100 % and 56 % of the reference speed; the median
+    # round's speed (70 %) is returned
+    speeds = [x * 102e-6 / 8e-3 for x in (55.0, 78.431372549, 44.0)]
+    assert abs(got["speed"] - speeds[0]) < 1e-12
+    # each round is scaled by its own round's speed: flat's 45, 60 and 40x are 64.2, 60.0 and 71.3x at the
+    # reference, median 64.2x, so the flat target is met there; rows without a target stay None
+    flat = got["scaled_rounds"][0]
+    assert all(abs(a - x / v) < 1e-9 for a, x, v in zip(flat, (45.0, 60.0, 40.0), speeds))
+    assert abs(got["scaled"][0] - sorted(flat)[1]) < 1e-12 and 64.0 < got["scaled"][0] < 64.3
+    assert got["met"] == [True, True, None] and got["scaled"][2] is None and got["scaled_rounds"][2] == []
+    assert "flat: 3 rounds against 1 of Walker2d-v5" in got["errors"][0]
+    assert len(got["errors"]) == 3 and all("must be positive" in e for e in got["errors"][1:])
 
