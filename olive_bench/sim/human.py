@@ -312,9 +312,13 @@ level ground there, P1's descending feet were re-anchored one tread up (+0.16 m)
 in place of about one flight's 1.36 (``tests/test_lift_work.py``)."""
 _TRUNK_LEAN_RAD = (0.0, 0.08, -0.03, 0.06, -0.04)
 """Extra forward lean of the pelvis per gait mode (rad)."""
-_KNEE_PEAK_RAD: Final = tuple(np.radians([62.0, 95.0, 85.0, 66.0, 60.0]))
-"""Peak swing knee flexion per gait mode (DOMAIN.md section 1: level 59-65 deg, stairs about 90-100)."""
-_HIP_OVERSHOOT_RAD: Final = np.radians(3.0)
+_PITCH_REF_RAD: list[float] = [float(PELVIS_TILT_RAD) + lean for lean in _TRUNK_LEAN_RAD]
+"""The pelvis pitch reference per gait mode (rad): ``PELVIS_TILT_RAD`` plus ``_TRUNK_LEAN_RAD``."""
+_KNEE_PEAK_RAD: list[float] = np.radians([62.0, 95.0, 85.0, 66.0, 60.0]).tolist()
+"""Peak swing knee flexion per gait mode (DOMAIN.md section 1: level 59-65 deg, stairs about 90-100).
+Python floats, as are the angles below: a NumPy scalar would make the compiled code's arithmetic with
+it NumPy's (the same values, at several hundred instructions an operation)."""
+_HIP_OVERSHOOT_RAD: Final = float(np.radians(3.0))
 """Late-swing hip flexion beyond the landing angle."""
 HIP_PEAK_PHASE: Final = 0.88
 """Phase of the swing hip's flexion peak, the same for every user (DOMAIN.md section 1: 87-90 %); the
@@ -337,9 +341,9 @@ already touched down (``GaitPlanner._loaded``): blending a foot still in the air
 held it up, and P6 (which lands 1-6 % of a cycle late) lifted off again after 32 of 55 landings instead
 of 1 in 30 s and stalled under one sweep profile. Not on stair treads: a stair swing is placed by the
 same inverse kinematics as the stance that follows."""
-_ANKLE_SWING_RAD: Final = np.radians(8.0)
+_ANKLE_SWING_RAD: Final = float(np.radians(8.0))
 """Ankle dorsiflexion at mid-swing for toe clearance."""
-_ANKLE_PUSH_OFF_RAD: Final = np.radians(-15.0)
+_ANKLE_PUSH_OFF_RAD: Final = float(np.radians(-15.0))
 """Ankle plantarflexion at toe-off (DOMAIN.md section 1: -11 to -20 deg at 62-68 %)."""
 _ZERO3 = (0.0, 0.0, 0.0)
 _Joints = tuple[float, float, float]
@@ -832,7 +836,7 @@ class GaitPlanner:
 
     @staticmethod
     def _pitch_ref(mode: int) -> float:
-        return PELVIS_TILT_RAD + _TRUNK_LEAN_RAD[mode]
+        return _PITCH_REF_RAD[mode]
 
     def _swing_joints(self, side: int, f: Footfall, nxt: Footfall, phase: float, hip: tuple[float, float],
                       pelvis_pitch: float, felt_hip: tuple[float, float], felt_pitch: float
