@@ -95,3 +95,32 @@ def test_reset_with_a_seed_does_not_depend_on_the_previous_episode() -> None:
         o1, *_ = env.step(a)
         o2, *_ = fresh.step(a)
         assert np.array_equal(o1, o2)
+
+
+def test_the_island_decomposition_left_off_changes_no_bit() -> None:
+    # the model turns MuJoCo's constraint islands off for speed (one kinematic tree: at most one island);
+    # switched back on, a random-torque rollout on cobblestones and on stairs gives the same bits
+    import mujoco
+
+    island = int(mujoco.mjtDisableBit.mjDSBL_ISLAND)
+    for eid in (EID, env_id("stairs", "P3")):
+        digests = []
+        for islands_on in (False, True):
+            env = gym.make(eid)
+            rng = np.random.default_rng(5)
+            env.reset(seed=5)
+            model = env.unwrapped.sim.model
+            assert model.opt.disableflags & island  # off as built
+            if islands_on:
+                model.opt.disableflags &= ~island
+            h = hashlib.sha256()
+            for _ in range(300):
+                obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+                h.update(obs.tobytes())
+                h.update(env.unwrapped.sim.data.qpos.tobytes())
+                h.update(env.unwrapped.sim.data.qacc.tobytes())
+                assert not (terminated or truncated)
+            assert env.unwrapped.sim.data.nisland == (1 if islands_on else 0)  # the switch took effect
+            digests.append(h.hexdigest())
+            env.close()
+        assert digests[0] == digests[1], eid

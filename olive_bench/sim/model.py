@@ -185,6 +185,10 @@ def build_model(
     root.option.iterations = 10
     root.option.ls_iterations = 5
     root.option.cone = "pyramidal"
+    # One kinematic tree, so at most one constraint island: MuJoCo's island decomposition (on by default)
+    # only costs time here. Without it every trajectory and motor memory is the same to the bit, and a
+    # flat-ground control step takes 47,000 fewer instructions (1.318 to 1.271 million, callgrind).
+    root.option.flag.island = "disable"
     root.visual.headlight.ambient = [0.5, 0.5, 0.5]
     root.asset.add("texture", name="grid", type="2d", builtin="checker", width=64, height=64,
                    rgb1=[0.55, 0.6, 0.55], rgb2=[0.45, 0.5, 0.45])
