@@ -68,20 +68,16 @@ def kernel_extensions() -> list[Extension]:
     """The C kernels; with MuJoCo's headers where the build has them (the contact scans, ``_kernels.c``),
     and NumPy's (arrays read without the buffer protocol)."""
     include_dirs, macros = [], []
-    include = mujoco_include()
-    if include is None:
-        print("olive-bench: MuJoCo's C headers were not found: the kernels are built without the contact scans "
-              "(the foot loads run in Python, with the same results)", file=sys.stderr)
-    else:
-        include_dirs.append(include)
-        macros.append(("OLIVE_BENCH_MUJOCO_HEADERS", "1"))
-    include = numpy_include()
-    if include is None:
-        print("olive-bench: NumPy's C headers were not found: the kernels read arrays through the buffer protocol "
-              "(slower, the same results)", file=sys.stderr)
-    else:
-        include_dirs.append(include)
-        macros.append(("OLIVE_BENCH_NUMPY_HEADERS", "1"))
+    for include, macro, without in (
+            (mujoco_include(), "OLIVE_BENCH_MUJOCO_HEADERS", "MuJoCo's C headers were not found: the kernels are "
+             "built without the contact scans (the foot loads run in Python, with the same results)"),
+            (numpy_include(), "OLIVE_BENCH_NUMPY_HEADERS", "NumPy's C headers were not found: the kernels read "
+             "arrays through the buffer protocol (slower, the same results)")):
+        if include is None:
+            print(f"olive-bench: {without}", file=sys.stderr)
+        else:
+            include_dirs.append(include)
+            macros.append((macro, "1"))
     return [Extension("olive_bench.sim._kernels", ["olive_bench/sim/_kernels.c"], optional=True,
                       extra_compile_args=NO_FUSED_MULTIPLY_ADD, include_dirs=include_dirs, define_macros=macros)]
 

@@ -152,6 +152,17 @@ static int check_nargs(Py_ssize_t nargs, Py_ssize_t want, const char *fn) {
     return 0;
 }
 
+/* out[k] = float(items[k]) for k < n; -1 with the conversion's error where one is no number. */
+static int as_doubles(PyObject *const *items, Py_ssize_t n, double *out) {
+    for (Py_ssize_t k = 0; k < n; k++) {
+        out[k] = PyFloat_AsDouble(items[k]);
+        if (out[k] == -1.0 && PyErr_Occurred()) {
+            return -1;
+        }
+    }
+    return 0;
+}
+
 /* The address that the int `obj` holds; NULL with ValueError(message) where it is zero, or with the
  * conversion's error where `obj` is no int. */
 static void *nonzero_address(PyObject *obj, const char *message) {
@@ -1075,18 +1086,9 @@ static PyObject *physics_period(PyObject *self, PyObject *const *args, Py_ssize_
         PyErr_SetString(PyExc_ValueError, "physics_period: at most 256 controls");
         return NULL;
     }
-    for (Py_ssize_t k = 0; k < ncontrols; k++) {
-        controls[k] = PyFloat_AsDouble(PyList_GET_ITEM(args[11], k));
-        if (controls[k] == -1.0 && PyErr_Occurred()) {
-            return NULL;
-        }
-    }
     double period[6];
-    for (int k = 0; k < 6; k++) {
-        period[k] = PyFloat_AsDouble(args[5 + k]);
-        if (period[k] == -1.0 && PyErr_Occurred()) {
-            return NULL;
-        }
+    if (as_doubles(PySequence_Fast_ITEMS(args[11]), ncontrols, controls) != 0 || as_doubles(args + 5, 6, period) != 0) {
+        return NULL;
     }
     void *fn[3];
     for (int k = 0; k < 3; k++) {
