@@ -97,6 +97,8 @@ physics alone ran 112x real time on flat ground and 29x on cobblestones (SIM_NOT
 speed that the targets' figures were set at."""
 REFERENCE_WALKER_DT_S = 0.008
 """Walker2d-v5's simulated time per step (s): frame_skip 4 of 2 ms."""
+REFERENCE_WALKER_RTF = REFERENCE_WALKER_DT_S / (REFERENCE_WALKER_STEP_US * 1e-6)
+"""Walker2d-v5's real-time factor on the reference machine (78.4x)."""
 MIB = 1024.0 * 1024.0
 
 
@@ -170,7 +172,7 @@ class Row:
     target_rtf: float | None = None
     target_met: bool | None = None
     rtf_at_reference_speed: float | None = None
-    """``rtf`` scaled to the reference machine speed (``reference_speed``); None without a Walker2d row."""
+    """``rtf`` scaled to the reference machine speed (``at_reference_speed``); None without a Walker2d row."""
     target_met_at_reference_speed: bool | None = None
     rounds_rtf_at_reference_speed: list[float] = field(default_factory=list)
     """Every round's ``rtf`` scaled by the machine speed of the same round's Walker2d-v5."""
@@ -424,12 +426,16 @@ def parse_terrains(text: str) -> list[str]:
 
 def machine_speed(walker_rtf: float) -> float:
     """This run's machine speed as a fraction of the reference machine's: Walker2d-v5's measured
-    real-time factor over its reference one (``REFERENCE_WALKER_DT_S / REFERENCE_WALKER_STEP_US``,
-    78.4x). Walker2d-v5 is Gymnasium's code, not olive-bench's, so the scale does not depend on what is
+    real-time factor over its reference one (``REFERENCE_WALKER_RTF``, 78.4x). Walker2d-v5 is Gymnasium's code, not olive-bench's, so the scale does not depend on what is
     being measured."""
     if not walker_rtf > 0.0:
         raise ValueError(f"Walker2d-v5's real-time factor must be positive; got {walker_rtf}")
-    return walker_rtf / (REFERENCE_WALKER_DT_S / (REFERENCE_WALKER_STEP_US * 1e-6))
+    return walker_rtf / REFERENCE_WALKER_RTF
+
+
+def lower_median(values: list[float]) -> float:
+    """The median of ``values``, the lower middle one of an even count (as ``median_round`` chooses)."""
+    return sorted(values)[(len(values) - 1) // 2]
 
 
 def at_reference_speed(rows: list[Row], walker_rounds_rtf: list[float]) -> float:
@@ -444,9 +450,9 @@ def at_reference_speed(rows: list[Row], walker_rounds_rtf: list[float]) -> float
             if len(r.rounds_rtf) != len(speeds):
                 raise ValueError(f"{r.env}: {len(r.rounds_rtf)} rounds against {len(speeds)} of Walker2d-v5")
             r.rounds_rtf_at_reference_speed = [x / v for x, v in zip(r.rounds_rtf, speeds)]
-            r.rtf_at_reference_speed = sorted(r.rounds_rtf_at_reference_speed)[(len(speeds) - 1) // 2]
+            r.rtf_at_reference_speed = lower_median(r.rounds_rtf_at_reference_speed)
             r.target_met_at_reference_speed = bool(r.rtf_at_reference_speed >= r.target_rtf)
-    return sorted(speeds)[(len(speeds) - 1) // 2]
+    return lower_median(speeds)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -564,8 +570,7 @@ def main(argv: list[str] | None = None) -> int:
             verdict = "met" if r.target_met else "NOT met"
             print(f"  {r.env:<16} {r.policy:<6} {r.rtf:7.1f}x vs >= {r.target_rtf:g}x: {verdict}"
                   f" (rounds {spread(r.rounds_rtf)}; physics alone: {r.physics_rtf:.1f}x)")
-    reference_rtf = REFERENCE_WALKER_DT_S / (REFERENCE_WALKER_STEP_US * 1e-6)
-    print(f"at the reference machine speed ({WALKER_ID} {reference_rtf:.1f}x, {REFERENCE_WALKER_STEP_US:g} us a step, "
+    print(f"at the reference machine speed ({WALKER_ID} {REFERENCE_WALKER_RTF:.1f}x, {REFERENCE_WALKER_STEP_US:g} us a step, "
           f"SIM_NOTES.md; this run's rounds of it {spread(walker.rounds_rtf)}x, median {100.0 * speed:.0f}% of "
           "that speed; each round scaled by its own):")
     for r in rows:
